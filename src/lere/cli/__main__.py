@@ -1,0 +1,5 @@
+import sys
+
+from lere.cli import main
+
+sys.exit(main())

@@ -1,0 +1,402 @@
+"""Every parameter of the system in frozen, validated dataclasses, with TOML load/save.
+
+Values come from the paper's Table "Default Simulation Parameters"; where the paper is silent the
+defaults are the choices recorded in DESIGN.md. Each field carries its unit, paper symbol and
+allowed range in its metadata; ``__post_init__`` checks type, finiteness and range and names the
+field in the error. A TOML file has the sections ``[scenario]``, ``[scenario.flight]``,
+``[scenario.radio]``, ``[maddpg]`` and ``[evolution]``; unknown keys are rejected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from lere.io import atomic_write_text
+
+__all__ = [
+    "ConfigError",
+    "FlightParams",
+    "RadioParams",
+    "ScenarioConfig",
+    "MaddpgConfig",
+    "EvolutionConfig",
+    "LereConfig",
+    "load_config",
+    "save_config",
+    "config_from_dict",
+    "config_to_dict",
+]
+
+
+class ConfigError(ValueError):
+    """A parameter is missing, of the wrong type, non-finite or outside its allowed range."""
+
+
+def param(default: Any, doc: str, lo: float | None = None, hi: float | None = None,
+          *, lo_open: bool = False, hi_open: bool = False, choices: tuple[str, ...] | None = None,
+          length: int | None = None) -> Any:
+    """A dataclass field with its documentation and the range ``__post_init__`` enforces."""
+    return field(default=default, metadata={
+        "doc": doc, "lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open,
+        "choices": choices, "length": length})
+
+
+def _range_text(meta: dict) -> str:
+    lo, hi = meta["lo"], meta["hi"]
+    left = "(" if meta["lo_open"] else "["
+    right = ")" if meta["hi_open"] else "]"
+    return f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
+
+
+def _check_scalar(owner: str, name: str, value: Any, kind: type, meta: dict) -> None:
+    where = f"{owner}.{name}"
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where} must be a bool, got {value!r}")
+        return
+    if kind is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where} must be a string, got {value!r}")
+        if meta["choices"] is not None and value not in meta["choices"]:
+            raise ConfigError(f"{where} = {value!r} is not one of {list(meta['choices'])}")
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{where} must be a number, got {value!r}")
+    if kind is int and not isinstance(value, int):
+        raise ConfigError(f"{where} must be an integer, got {value!r}")
+    if not math.isfinite(value):
+        raise ConfigError(f"{where} = {value!r} must be finite; allowed range {_range_text(meta)}")
+    lo, hi = meta["lo"], meta["hi"]
+    bad_lo = lo is not None and (value <= lo if meta["lo_open"] else value < lo)
+    bad_hi = hi is not None and (value >= hi if meta["hi_open"] else value > hi)
+    if bad_lo or bad_hi:
+        raise ConfigError(f"{where} = {value!r} is outside the allowed range {_range_text(meta)}")
+
+
+def _validate(obj: Any) -> None:
+    """Check every field of a parameter dataclass against its type and metadata."""
+    owner = type(obj).__name__
+    hints = typing.get_type_hints(type(obj))
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        kind = hints[f.name]
+        if dataclasses.is_dataclass(kind):
+            if not isinstance(value, kind):
+                raise ConfigError(f"{owner}.{f.name} must be a {kind.__name__}, got {type(value).__name__}")
+            continue
+        meta = f.metadata
+        if typing.get_origin(kind) is tuple:
+            elem = typing.get_args(kind)[0]
+            if not isinstance(value, tuple):
+                raise ConfigError(f"{owner}.{f.name} must be a tuple, got {value!r}")
+            if meta.get("length") is not None and len(value) != meta["length"]:
+                raise ConfigError(f"{owner}.{f.name} must have {meta['length']} entries, got {len(value)}")
+            for i, v in enumerate(value):
+                _check_scalar(owner, f"{f.name}[{i}]", v, elem, meta)
+        else:
+            _check_scalar(owner, f.name, value, kind, meta)
+
+
+# ----------------------------------------------------------------------------------------------
+# Flight (Sections III, IV; Table "Default Simulation Parameters"; DESIGN.md "Flight")
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class FlightParams:
+    """Quadrotor airframe, motors, cascaded controller and FM execution horizon.
+
+    Airframe: the 1.5 kg F450-class model used by public quadrotor simulators with this parameter
+    family; controller gains and rotor coefficients from the paper's table.
+    """
+
+    mass: float = param(1.5, "m_q: vehicle mass [kg] (DESIGN.md)", 0.0, None, lo_open=True)
+    gravity: float = param(9.8, "g: gravitational acceleration [m/s^2]", 0.0, None, lo_open=True)
+    arm_length: float = param(0.225, "L: rotor arm length [m] (DESIGN.md)", 0.0, None, lo_open=True)
+    inertia: tuple[float, ...] = param((1.75e-2, 1.75e-2, 3.18e-2), "J: diagonal inertia [kg m^2]",
+                                       0.0, None, lo_open=True, length=3)
+    rotor_inertia: float = param(9.90e-5, "J_in: rotor inertia [kg m^2]", 0.0, None)
+    thrust_coeff: float = param(1.25e-5, "C_T: rotor thrust coefficient [N s^2/rad^2]", 0.0, None, lo_open=True)
+    torque_coeff: float = param(1.63e-7, "C_M: reaction-torque coefficient [N m s^2/rad^2]", 0.0, None, lo_open=True)
+    throttle_gain: float = param(685.0, "C_varpi: throttle-to-speed gain [rad/s]", 0.0, None, lo_open=True)
+    speed_bias: float = param(166.0, "varpi_b: rotor-speed bias [rad/s]", 0.0, None)
+    motor_time_constant: float = param(0.0136, "T_m: motor time constant [s] (DESIGN.md)", 0.0, None, lo_open=True)
+    k_pos: tuple[float, ...] = param((0.42, 0.42, 0.65), "K_pos: position-loop gains [1/s]", 0.0, None, length=3)
+    k_vel_xy: tuple[float, ...] = param((0.22, 0.22), "K_vel,xy: horizontal velocity-loop gains [rad s/m]",
+                                        0.0, None, length=2)
+    k_vel_z: float = param(0.33, "K_vel,z: vertical velocity-loop gain [throttle s/m]", 0.0, None)
+    k_le: tuple[float, ...] = param((1.0, 1.0, 0.91), "K_le: attitude-loop gains [1/s]", 0.0, None, length=3)
+    k_lar: tuple[float, ...] = param((0.25, 0.25, 0.25), "K_lar: angular-rate-loop gains [throttle s/rad]",
+                                     0.0, None, length=3)
+    max_speed_xy: float = param(12.0, "horizontal speed-command cap (norm) [m/s] (DESIGN.md, PX4-like)",
+                                0.0, None, lo_open=True)
+    max_climb: float = param(3.0, "climb-rate command cap [m/s] (DESIGN.md)", 0.0, None, lo_open=True)
+    max_descent: float = param(2.0, "descent-rate command cap [m/s] (DESIGN.md)", 0.0, None, lo_open=True)
+    max_tilt_deg: float = param(35.0, "roll/pitch reference cap [deg] (DESIGN.md)", 0.0, 89.0, lo_open=True)
+    n_steps: int = param(1200, "N_f: flight-control iterations per slot", 1, None)
+    step_size: float = param(0.005, "h: flight-control / RK4 step [s]", 0.0, 0.1, lo_open=True)
+    disturbance: bool = param(True, "draw the disturbances d_v, d_omega (False: exactly zero)")
+    disturbance_std_v: float = param(0.1, "std of d_v, constant within a slot [m/s^2] (DESIGN.md)", 0.0, None)
+    disturbance_std_omega: float = param(1e-4, "std of d_omega, constant within a slot [N m] (DESIGN.md)", 0.0, None)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+        if self.hover_throttle >= 1.0:
+            raise ConfigError(f"FlightParams: hover throttle {self.hover_throttle:.3f} >= 1, the vehicle cannot "
+                              "hover; lower mass or raise thrust_coeff / throttle_gain")
+
+    @property
+    def hover_rotor_speed(self) -> float:
+        """Rotor speed at which four rotors carry the weight [rad/s]."""
+        return math.sqrt(self.mass * self.gravity / (4.0 * self.thrust_coeff))
+
+    @property
+    def hover_throttle(self) -> float:
+        """u_ff: gravity-compensation feed-forward throttle (about 0.549 by default)."""
+        return (self.hover_rotor_speed - self.speed_bias) / self.throttle_gain
+
+    @property
+    def horizon(self) -> float:
+        """T_f = N_f h: finite execution horizon of one slot [s]."""
+        return self.n_steps * self.step_size
+
+
+# ----------------------------------------------------------------------------------------------
+# Radio (Section II; Table; DESIGN.md "Radio")
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RadioParams:
+    """A2G channel, pilots, precoding and the Monte Carlo UatF evaluation."""
+
+    n_antennas: int = param(6, "N: antennas per UAV ULA", 1, 256)
+    max_power: float = param(0.4, "p_m: DL power budget per UAV [W]", 0.0, None, lo_open=True)
+    ul_power: float = param(0.2, "p_k^ul: UL pilot power per UE [W]", 0.0, None, lo_open=True)
+    carrier_frequency: float = param(2e9, "f_c: carrier frequency [Hz]", 0.0, None, lo_open=True)
+    speed_of_light: float = param(3e8, "c_0: speed of light [m/s]", 0.0, None, lo_open=True)
+    antenna_spacing: float = param(0.5, "d_a / lambda: element spacing in wavelengths", 0.0, None, lo_open=True)
+    coherence_block: int = param(200, "tau_c: channel uses per coherence block", 2, None)
+    n_pilots: int = param(2, "tau_p: orthogonal pilots (1 <= tau_p <= K)", 1, None)
+    los_a: float = param(9.61, "vartheta: LoS-probability environment parameter", 0.0, None, lo_open=True)
+    los_b: float = param(0.16, "zeta: LoS-probability environment parameter", 0.0, None, lo_open=True)
+    excess_loss_los_db: float = param(1.0, "eta_LoS: LoS excess loss [dB]", 0.0, None)
+    excess_loss_nlos_db: float = param(20.0, "eta_NLoS: NLoS excess loss [dB]", 0.0, None)
+    bandwidth: float = param(20e6, "system bandwidth [Hz] (DESIGN.md)", 0.0, None, lo_open=True)
+    noise_figure_db: float = param(7.0, "receiver noise figure [dB] (DESIGN.md)", 0.0, None)
+    asd_deg: float = param(10.0, "angular standard deviation of local scattering [deg] (DESIGN.md)", 0.0, 90.0)
+    ue_height: float = param(1.5, "UE antenna height [m]", 0.0, None)
+    realizations: int = param(200, "Monte Carlo channel realizations per slot in training", 1, None)
+    eval_realizations: int = param(1000, "Monte Carlo channel realizations per slot in evaluation", 1, None)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+        if self.n_pilots >= self.coherence_block:
+            raise ConfigError(f"RadioParams.n_pilots = {self.n_pilots} must be below coherence_block = "
+                              f"{self.coherence_block}")
+
+    @property
+    def wavelength(self) -> float:
+        """lambda = c_0 / f_c [m] (0.15 m by default, as in the table)."""
+        return self.speed_of_light / self.carrier_frequency
+
+    @property
+    def noise_power(self) -> float:
+        """sigma^2 = -174 dBm/Hz + 10 log10(B) + NF, in watts (about 3.98e-13 W)."""
+        dbm = -174.0 + 10.0 * math.log10(self.bandwidth) + self.noise_figure_db
+        return 10.0 ** ((dbm - 30.0) / 10.0)
+
+    @property
+    def prelog(self) -> float:
+        """(tau_c - tau_p) / tau_c: fraction of the block used for DL data."""
+        return (self.coherence_block - self.n_pilots) / self.coherence_block
+
+
+# ----------------------------------------------------------------------------------------------
+# Scenario (Sections II, V, VIII-A; DESIGN.md "Environment")
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """The multi-UAV deployment task: region, agents, episode and the action mapping."""
+
+    n_uavs: int = param(4, "M: UAV access points (agents)", 1, 64)
+    n_ues: int = param(10, "K: ground UEs", 1, 512)
+    area_size: tuple[float, ...] = param((1000.0, 1000.0), "A = [0, ax] x [0, ay]: service area [m]",
+                                         0.0, None, lo_open=True, length=2)
+    altitude_range: tuple[float, ...] = param((50.0, 200.0), "Q altitude bounds [z_min, z_max] [m]",
+                                              0.0, None, lo_open=True, length=2)
+    episode_length: int = param(100, "T: slots per episode", 1, None)
+    max_displacement: tuple[float, ...] = param((50.0, 50.0, 15.0), "dq_max: displacement per slot at |a|=1 [m]",
+                                                0.0, None, lo_open=True, length=3)
+    min_separation: float = param(20.0, "d_min: minimum UAV separation [m]", 0.0, None)
+    se_window: int = param(5, "slots at the end of an episode averaged into S_ep", 1, None)
+    max_initial_speed: float = param(5.0, "initial UAV speed ~ U(0, this) [m/s]", 0.0, None)
+    per_min_displacement: float = param(1.0, "PER denominator floor for tiny commanded moves [m]",
+                                        0.0, None, lo_open=True)
+    flight: FlightParams = field(default_factory=FlightParams)
+    radio: RadioParams = field(default_factory=RadioParams)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+        zmin, zmax = self.altitude_range
+        if zmin >= zmax:
+            raise ConfigError(f"ScenarioConfig.altitude_range = {self.altitude_range} must be increasing")
+        if zmin <= self.radio.ue_height:
+            raise ConfigError(f"ScenarioConfig.altitude_range[0] = {zmin} must exceed the UE height "
+                              f"{self.radio.ue_height}")
+        if self.se_window > self.episode_length:
+            raise ConfigError(f"ScenarioConfig.se_window = {self.se_window} exceeds episode_length = "
+                              f"{self.episode_length}")
+        if self.radio.n_pilots > self.n_ues:
+            raise ConfigError(f"RadioParams.n_pilots = {self.radio.n_pilots} must be <= n_ues = {self.n_ues}")
+
+    @property
+    def region_low(self) -> tuple[float, float, float]:
+        """Lower corner of the deployment region Q [m]."""
+        return (0.0, 0.0, self.altitude_range[0])
+
+    @property
+    def region_high(self) -> tuple[float, float, float]:
+        """Upper corner of the deployment region Q [m]."""
+        return (self.area_size[0], self.area_size[1], self.altitude_range[1])
+
+
+# ----------------------------------------------------------------------------------------------
+# MADDPG (Section VI-B; Table)
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class MaddpgConfig:
+    """MADDPG hyper-parameters; the paper's values, plus documented choices for exploration."""
+
+    hidden: tuple[int, ...] = param((256, 256), "l_NN: hidden-layer widths of actor and critic", 1, 4096)
+    lr_actor: float = param(3e-4, "eta_a: actor learning rate", 0.0, 1.0, lo_open=True)
+    lr_critic: float = param(1e-3, "eta_c: critic learning rate", 0.0, 1.0, lo_open=True)
+    gamma: float = param(0.99, "gamma: discount factor", 0.0, 1.0)
+    tau: float = param(0.001, "tau_s: soft target-update coefficient", 0.0, 1.0, lo_open=True)
+    buffer_size: int = param(50_000, "|D|: replay capacity (joint transitions)", 1, None)
+    batch_size: int = param(128, "B_size: minibatch size", 1, None)
+    warmup_steps: int = param(1_000, "uniform-random steps before the first update", 0, None)
+    update_every: int = param(1, "env steps between update rounds", 1, None)
+    updates_per_round: int = param(1, "gradient updates per update round", 1, None)
+    noise_std_start: float = param(0.3, "initial Gaussian exploration std (action units)", 0.0, None)
+    noise_std_end: float = param(0.05, "final Gaussian exploration std", 0.0, None)
+    noise_decay_episodes: int = param(200, "episodes of linear decay from start to end std", 1, None)
+    grad_clip: float = param(1.0, "gradient-norm clip for actor and critic", 0.0, None, lo_open=True)
+    eval_every: int = param(10, "episodes between periodic evaluations", 1, None)
+    eval_episodes: int = param(3, "episodes per periodic evaluation (fixed test seeds)", 1, None)
+    checkpoint_every: int = param(10, "episodes between checkpoints", 1, None)
+
+
+# ----------------------------------------------------------------------------------------------
+# Evolution (Section VII, Algorithm 2; VIII-A)
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class EvolutionConfig:
+    """LERE / EUREKA reward-evolution loop."""
+
+    method: str = param("lere", "reward-design method", choices=("lere", "eureka"))
+    iterations: int = param(3, "I: evolution rounds after the initial one (EUREKA: 5)", 0, None)
+    candidates: int = param(3, "C: reward candidates per round (EUREKA: 16)", 1, None)
+    designer: str = param("offline", "who writes reward code", choices=("offline", "openai"))
+    model: str = param("gpt-5.4", "chat model name for the openai designer")
+    base_url: str = param("", "OpenAI-compatible endpoint ('' = the SDK default)")
+    temperature: float = param(1.0, "sampling temperature", 0.0, 2.0)
+    max_queries: int = param(200, "hard cap on LLM requests per run", 1, None)
+    max_tokens_total: int = param(5_000_000, "hard cap on prompt+completion tokens per run", 1, None)
+    request_timeout: float = param(120.0, "per-request timeout [s]", 0.0, None, lo_open=True)
+    max_retries: int = param(4, "retries on 408/429/5xx and timeouts", 0, 20)
+    train_episodes: int = param(200, "MADDPG episodes per candidate", 1, None)
+    eval_episodes: int = param(5, "evaluation episodes per trained candidate", 1, None)
+    rlac_episodes_per_policy: int = param(4, "offline episodes per reference policy in the RLAC bank", 1, None)
+    rlac_well_fraction: float = param(0.3, "top fraction of the bank by S_ep forming T_well", 0.0, 0.5,
+                                      lo_open=True)
+    micro_samples: int = param(5, "steps sampled at fixed intervals for micro feedback", 1, None)
+    backend: str = param("local", "training backend", choices=("local", "ray"))
+    workers: int = param(2, "parallel training jobs", 1, None)
+    job_timeout: float = param(3600.0, "per-candidate training timeout [s]", 0.0, None, lo_open=True)
+    macro: bool = param(True, "use macro feedback (ablation: False)")
+    micro: bool = param(True, "use micro feedback (ablation: False)")
+    logic: bool = param(True, "use RLAC logic feedback (ablation: False)")
+    context: bool = param(True, "keep the history context across rounds (ablation: False)")
+
+
+@dataclass(frozen=True)
+class LereConfig:
+    """Everything a run needs: the scenario, the learner and the reward-evolution loop."""
+
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    maddpg: MaddpgConfig = field(default_factory=MaddpgConfig)
+    evolution: EvolutionConfig = field(default_factory=EvolutionConfig)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
+# ----------------------------------------------------------------------------------------------
+# dict / TOML conversion
+# ----------------------------------------------------------------------------------------------
+def config_to_dict(obj: Any) -> dict[str, Any]:
+    """Nested plain dict of a parameter dataclass (tuples become lists, for TOML)."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            out[f.name] = config_to_dict(value)
+        elif isinstance(value, tuple):
+            out[f.name] = list(value)
+        else:
+            out[f.name] = value
+    return out
+
+
+def config_from_dict(cls: type, data: dict[str, Any], where: str = "") -> Any:
+    """Build ``cls`` from a nested dict, rejecting unknown keys and coercing lists to tuples."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where or cls.__name__} must be a table, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigError(f"unknown key(s) {unknown} in [{where or cls.__name__}]; valid keys: {sorted(names)}")
+    kwargs: dict[str, Any] = {}
+    for name, value in data.items():
+        kind = hints[name]
+        sub = f"{where}.{name}" if where else name
+        if dataclasses.is_dataclass(kind):
+            kwargs[name] = config_from_dict(kind, value, sub)
+        elif typing.get_origin(kind) is tuple:
+            if not isinstance(value, (list, tuple)):
+                raise ConfigError(f"{sub} must be a list, got {value!r}")
+            elem = typing.get_args(kind)[0]
+            # TOML integers are valid floats; keep ints as they are for int tuples.
+            kwargs[name] = tuple(float(v) if elem is float and isinstance(v, int) and not isinstance(v, bool)
+                                 else v for v in value)
+        elif kind is float and isinstance(value, int) and not isinstance(value, bool):
+            kwargs[name] = float(value)
+        else:
+            kwargs[name] = value
+    return cls(**kwargs)
+
+
+def load_config(path: str | os.PathLike[str] | None = None) -> LereConfig:
+    """Read a TOML file into a validated :class:`LereConfig` (defaults for absent keys)."""
+    if path is None:
+        return LereConfig()
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file {str(path)!r} does not exist")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
+    return config_from_dict(LereConfig, data)
+
+
+def save_config(config: LereConfig, path: str | os.PathLike[str]) -> None:
+    """Write ``config`` as TOML, atomically; ``load_config`` reads it back to an equal object."""
+    atomic_write_text(path, tomli_w.dumps(config_to_dict(config)))
