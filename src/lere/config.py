@@ -297,32 +297,55 @@ class MaddpgConfig:
 # ----------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class EvolutionConfig:
-    """LERE / EUREKA reward-evolution loop."""
+    """LERE / EUREKA reward-evolution loop.
+
+    ``iterations`` / ``candidates`` apply to ``method="lere"``; ``method="eureka"`` reads
+    ``eureka_iterations`` / ``eureka_candidates`` instead (the paper's 5 and 16, following Eureka), so
+    switching the method never silently keeps LERE's budget. Override either pair to change it.
+    """
 
     method: str = param("lere", "reward-design method", choices=("lere", "eureka"))
-    iterations: int = param(3, "I: evolution rounds after the initial one (EUREKA: 5)", 0, None)
-    candidates: int = param(3, "C: reward candidates per round (EUREKA: 16)", 1, None)
+    iterations: int = param(3, "I: LERE evolution rounds after the initial one", 0, None)
+    candidates: int = param(3, "C: LERE reward candidates per round", 1, None)
+    eureka_iterations: int = param(5, "EUREKA evolution rounds after the initial one", 0, None)
+    eureka_candidates: int = param(16, "EUREKA reward candidates per round", 1, None)
     designer: str = param("offline", "who writes reward code", choices=("offline", "openai"))
     model: str = param("gpt-5.4", "chat model name for the openai designer")
     base_url: str = param("", "OpenAI-compatible endpoint ('' = the SDK default)")
     temperature: float = param(1.0, "sampling temperature", 0.0, 2.0)
     max_queries: int = param(200, "hard cap on LLM requests per run", 1, None)
     max_tokens_total: int = param(5_000_000, "hard cap on prompt+completion tokens per run", 1, None)
+    max_reply_tokens: int = param(8192, "max completion tokens per request (also reserved against "
+                                  "max_tokens_total before sending)", 1, None)
     request_timeout: float = param(120.0, "per-request timeout [s]", 0.0, None, lo_open=True)
     max_retries: int = param(4, "retries on 408/429/5xx and timeouts", 0, 20)
+    retry_backoff: float = param(2.0, "first retry delay, doubled per retry (Retry-After wins) [s]", 0.0, None)
     train_episodes: int = param(200, "MADDPG episodes per candidate", 1, None)
     eval_episodes: int = param(5, "evaluation episodes per trained candidate", 1, None)
     rlac_episodes_per_policy: int = param(4, "offline episodes per reference policy in the RLAC bank", 1, None)
-    rlac_well_fraction: float = param(0.3, "top fraction of the bank by S_ep forming T_well", 0.0, 0.5,
-                                      lo_open=True)
+    rlac_well_fraction: float = param(0.3, "top fraction of the bank by S_ep forming T_well (the bottom "
+                                      "fraction forms T_poor)", 0.0, 0.5, lo_open=True)
+    rlac_noise_std: float = param(0.3, "std of the Gaussian action noise of the noisy reference policies "
+                                  "in the RLAC bank (action units)", 0.0, None, lo_open=True)
     micro_samples: int = param(5, "steps sampled at fixed intervals for micro feedback", 1, None)
     backend: str = param("local", "training backend", choices=("local", "ray"))
+    address: str = param("", "Ray cluster address for backend='ray' ('' = start a local Ray)")
     workers: int = param(2, "parallel training jobs", 1, None)
     job_timeout: float = param(3600.0, "per-candidate training timeout [s]", 0.0, None, lo_open=True)
     macro: bool = param(True, "use macro feedback (ablation: False)")
     micro: bool = param(True, "use micro feedback (ablation: False)")
     logic: bool = param(True, "use RLAC logic feedback (ablation: False)")
     context: bool = param(True, "keep the history context across rounds (ablation: False)")
+
+    @property
+    def rounds(self) -> int:
+        """Evolution rounds after the initial one for the configured method."""
+        return self.eureka_iterations if self.method == "eureka" else self.iterations
+
+    @property
+    def per_round(self) -> int:
+        """Reward candidates per round for the configured method."""
+        return self.eureka_candidates if self.method == "eureka" else self.candidates
 
 
 @dataclass(frozen=True)
