@@ -1,0 +1,41 @@
+"""Steering vectors and the local-scattering spatial correlation (Section II-A, DESIGN.md).
+
+Convention (DESIGN.md): ``a_n(phi) = exp(j 2 pi (d_a/lambda) n sin(phi))``, n = 0..N-1, and
+``[R]_{l,n} = E[exp(j 2 pi (d_a/lambda) (l - n) sin(phi + delta))]`` with delta ~ N(0, ASD^2), so that
+R -> a(phi) a(phi)^H as the ASD -> 0 (same orientation as the LoS term).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.special import jv
+
+__all__ = ["steering_vector", "local_scattering"]
+
+
+def steering_vector(azimuth: np.ndarray, n_antennas: int, spacing: float) -> np.ndarray:
+    """a(phi) for every angle: shape ``azimuth.shape + (N,)``, complex128."""
+    n = np.arange(n_antennas)
+    return np.exp(2j * np.pi * spacing * np.sin(np.asarray(azimuth))[..., None] * n)
+
+
+def local_scattering(azimuth: np.ndarray, n_antennas: int, spacing: float, asd: float) -> np.ndarray:
+    """Local-scattering correlation R (Hermitian, PSD, trace N): shape ``azimuth.shape + (N, N)``.
+
+    The first column c_m = E[exp(j z_m sin(phi + delta))], z_m = 2 pi spacing m, is evaluated exactly
+    with the Jacobi-Anger expansion exp(j z sin x) = sum_n J_n(z) e^{j n x} and E[e^{j n delta}] =
+    exp(-n^2 asd^2 / 2); the series is truncated where J_n(z) is below 1e-17 (Airy-regime bound).
+    The Toeplitz matrix is then R[l, n] = c_{l-n}, c_{-m} = conj(c_m).
+    """
+    phi = np.asarray(azimuth, dtype=float)
+    z = 2.0 * np.pi * spacing * np.arange(n_antennas)
+    zmax = float(z[-1])
+    n_max = int(math.ceil(zmax + 16.0 * (zmax / 2.0) ** (1.0 / 3.0) + 30.0))
+    orders = np.arange(-n_max, n_max + 1)
+    weights = jv(orders[None, :], z[:, None]) * np.exp(-0.5 * (orders * asd) ** 2)[None, :]  # (N, n)
+    phases = np.exp(1j * phi[..., None] * orders)  # (..., n)
+    first_col = phases @ weights.T  # (..., N): c_m
+    lag = np.arange(n_antennas)[:, None] - np.arange(n_antennas)[None, :]
+    return np.where(lag >= 0, first_col[..., np.abs(lag)], np.conj(first_col[..., np.abs(lag)]))
