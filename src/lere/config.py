@@ -236,6 +236,9 @@ class ScenarioConfig:
     min_separation: float = param(20.0, "d_min: minimum UAV separation [m]", 0.0, None)
     se_window: int = param(5, "slots at the end of an episode averaged into S_ep", 1, None)
     max_initial_speed: float = param(5.0, "initial UAV speed ~ U(0, this) [m/s]", 0.0, None)
+    power_action_gain: float = param(5.0, "c in rho_mk = sigmoid(c a_k) / max(1, sum_k sigmoid(c a_k)); with "
+                                     "a in [-1, 1] it sets the reachable power ratio between UEs (e^(2c))",
+                                     0.0, None, lo_open=True)
     per_min_displacement: float = param(1.0, "PER denominator floor for tiny commanded moves [m]",
                                         0.0, None, lo_open=True)
     flight: FlightParams = field(default_factory=FlightParams)
@@ -309,6 +312,8 @@ class EvolutionConfig:
     candidates: int = param(3, "C: LERE reward candidates per round", 1, None)
     eureka_iterations: int = param(5, "EUREKA evolution rounds after the initial one", 0, None)
     eureka_candidates: int = param(16, "EUREKA reward candidates per round", 1, None)
+    motion: str = param("fm", "motion model candidates train under ('fm' = Problem P1, 'im' = P0)",
+                        choices=("fm", "im"))
     designer: str = param("offline", "who writes reward code", choices=("offline", "openai"))
     model: str = param("gpt-5.4", "chat model name for the openai designer")
     base_url: str = param("", "OpenAI-compatible endpoint ('' = the SDK default)")
