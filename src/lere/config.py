@@ -314,6 +314,8 @@ class EvolutionConfig:
     eureka_candidates: int = param(16, "EUREKA reward candidates per round", 1, None)
     motion: str = param("fm", "motion model candidates train under ('fm' = Problem P1, 'im' = P0)",
                         choices=("fm", "im"))
+    motion: str = param("fm", "execution model candidates train and are evaluated under (P1: fm, P0: im)",
+                        choices=("fm", "im"))
     designer: str = param("offline", "who writes reward code", choices=("offline", "openai"))
     model: str = param("gpt-5.4", "chat model name for the openai designer")
     base_url: str = param("", "OpenAI-compatible endpoint ('' = the SDK default)")
