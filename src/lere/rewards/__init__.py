@@ -1,0 +1,35 @@
+"""Rewards: the paper's components, the hybrid template, the named rewards and screened loading of reward code.
+
+>>> from lere.rewards import get_reward, synthetic_records
+>>> r = get_reward("lere_opt")
+>>> r.evaluate(synthetic_records(1)[0]).total.shape
+(4,)
+
+A reward is code text (DESIGN.md "Reward code interface"): a literal ``WEIGHTS`` and
+``global_terms(ctx)`` / ``local_terms(ctx)``; see :mod:`lere.rewards.components` for the terms and the
+shaping constants, :mod:`lere.rewards.screening` for the screening rules.
+"""
+
+from lere.rewards.components import (
+    BARRIER_FRACTION,
+    BOUNDARY_MARGIN,
+    EPS_SHARE,
+    ETA_F,
+    ETA_THETA,
+    ETA_V,
+    POSITION_ERROR_SCALE,
+)
+from lere.rewards.context import COMPONENT_NAMES, ComponentLibrary, RewardContext
+from lere.rewards.hybrid import EpisodeScores, HybridReward, RewardBreakdown, RewardEvaluationError
+from lere.rewards.library import NAMED_REWARDS, REWARD_ALIASES, get_reward
+from lere.rewards.loader import DEFAULT_MEMORY_MB, DEFAULT_TIMEOUT_S, default_check_records, load_reward
+from lere.rewards.screening import STAGES, RewardRejected
+from lere.rewards.synthetic import synthetic_records
+
+__all__ = [
+    "HybridReward", "RewardBreakdown", "EpisodeScores", "RewardEvaluationError", "RewardRejected", "STAGES",
+    "RewardContext", "ComponentLibrary", "COMPONENT_NAMES", "load_reward", "default_check_records",
+    "DEFAULT_TIMEOUT_S", "DEFAULT_MEMORY_MB", "NAMED_REWARDS", "REWARD_ALIASES", "get_reward",
+    "synthetic_records", "ETA_F", "ETA_V", "ETA_THETA", "EPS_SHARE", "BOUNDARY_MARGIN", "BARRIER_FRACTION",
+    "POSITION_ERROR_SCALE",
+]

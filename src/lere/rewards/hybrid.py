@@ -1,0 +1,160 @@
+"""The hybrid reward template r_m = sum_i wg_i G_i + sum_j wl_j L_jm, keeping every component per agent.
+
+A :class:`HybridReward` wraps screened reward code (see :func:`lere.rewards.load_reward`): the code
+returns the component values, the engine applies the weights, so feedback (macro, micro, RLAC) sees
+each term separately.
+"""
+
+from __future__ import annotations
+
+import math
+import traceback
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from lere.env.record import EpisodeRecord, StepRecord
+from lere.rewards.context import RewardContext
+from lere.rewards.screening import RewardRejected, check_terms
+
+__all__ = ["HybridReward", "RewardBreakdown", "EpisodeScores", "RewardEvaluationError"]
+
+Weights = Mapping[str, Mapping[str, float]]
+
+
+class RewardEvaluationError(ValueError):
+    """A loaded reward raised or returned invalid values on a record it had not been screened on."""
+
+
+@dataclass(frozen=True)
+class RewardBreakdown:
+    """One step scored: the per-agent totals and every component."""
+
+    total: np.ndarray
+    """(M,) r_m = sum_i wg_i G_i + sum_j wl_j L_jm"""
+    global_terms: Mapping[str, float]
+    """G_i: global component values (unweighted)"""
+    local_terms: Mapping[str, np.ndarray]
+    """L_jm: local component values (unweighted), each (M,)"""
+    weights: Weights
+    """{'global': {name: wg}, 'local': {name: wl}}"""
+
+    @property
+    def global_total(self) -> float:
+        """sum_i wg_i G_i (the part every agent shares)"""
+        return sum(self.weights["global"][k] * v for k, v in self.global_terms.items())
+
+
+@dataclass(frozen=True)
+class EpisodeScores:
+    """A logged episode re-scored under one reward: the rewards and every component, stacked over slots."""
+
+    rewards: np.ndarray
+    """(T, M) r_m[t]"""
+    global_terms: Mapping[str, np.ndarray]
+    """name -> (T,) G_i[t]"""
+    local_terms: Mapping[str, np.ndarray]
+    """name -> (T, M) L_jm[t]"""
+    weights: Weights
+
+    @property
+    def cooperative_return(self) -> float:
+        """G(tau|R) = 1/M sum_m sum_t r_m[t] (Eq. RLAC)"""
+        return float(self.rewards.sum() / self.rewards.shape[1])
+
+
+def _freeze_weights(weights: Mapping[str, Mapping[str, float]]) -> Weights:
+    return MappingProxyType({part: MappingProxyType({k: float(v) for k, v in weights[part].items()})
+                             for part in ("global", "local")})
+
+
+class HybridReward:
+    """A screened reward: ``name``, ``source`` (code text), ``weights``; scores step records and episodes.
+
+    Build one with :func:`lere.rewards.load_reward` (or :func:`lere.rewards.get_reward`); the constructor
+    trusts ``global_fn`` / ``local_fn``.
+    """
+
+    def __init__(self, name: str, source: str, weights: Mapping[str, Mapping[str, float]],
+                 global_fn: Callable[[Any], Any], local_fn: Callable[[Any], Any]) -> None:
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"name must be a non-empty string, got {name!r}")
+        self._name = name
+        self._source = source
+        self._weights = _freeze_weights(weights)
+        self._wg = tuple(self._weights["global"].items())
+        self._wl = tuple(self._weights["local"].items())
+        self._global_fn = global_fn
+        self._local_fn = local_fn
+
+    @property
+    def name(self) -> str:
+        """the reward's name (a NAMED_REWARDS key, or the one given to load_reward)"""
+        return self._name
+
+    @property
+    def source(self) -> str:
+        """the reward code text it was loaded from"""
+        return self._source
+
+    @property
+    def weights(self) -> Weights:
+        """read-only {'global': {name: wg}, 'local': {name: wl}}"""
+        return self._weights
+
+    def __repr__(self) -> str:
+        return f"HybridReward({self._name!r}, global={dict(self._wg)}, local={dict(self._wl)})"
+
+    def _terms(self, ctx: RewardContext) -> tuple[dict[str, float], dict[str, np.ndarray]]:
+        try:
+            g = self._global_fn(ctx)
+            loc = self._local_fn(ctx)
+            return check_terms(g, loc, self._weights, ctx.M)
+        except RewardRejected as exc:
+            raise RewardEvaluationError(f"reward {self._name!r} at slot t={ctx.t}: {exc.reason}") from None
+        except Exception as exc:  # generated code may fail on a record screening never showed it
+            frames = [f for f in traceback.extract_tb(exc.__traceback__) if f.filename == "<reward>"]
+            where = f" (line {frames[-1].lineno})" if frames else ""
+            raise RewardEvaluationError(f"reward {self._name!r} at slot t={ctx.t}{where}: "
+                                        f"{type(exc).__name__}: {exc}") from exc
+
+    def _combine(self, g: Mapping[str, float], loc: Mapping[str, np.ndarray], n_uavs: int) -> np.ndarray:
+        shared = math.fsum(w * g[k] for k, w in self._wg)  # Eq. hybrid template, global part
+        total = np.full(n_uavs, shared)
+        for k, w in self._wl:
+            total += w * loc[k]
+        return total
+
+    def evaluate(self, record: StepRecord) -> RewardBreakdown:
+        """Score one step: r_m for every UAV and each component (raises RewardEvaluationError on bad values)."""
+        ctx = RewardContext.from_record(record)
+        g, loc = self._terms(ctx)
+        total = self._combine(g, loc, ctx.M)
+        total.setflags(write=False)
+        return RewardBreakdown(total=total, global_terms=g, local_terms=loc, weights=self._weights)
+
+    def score_episode(self, episode: EpisodeRecord) -> EpisodeScores:
+        """Re-score a logged episode: (T, M) rewards, (T,) global and (T, M) local component arrays."""
+        if not isinstance(episode, EpisodeRecord):
+            raise ValueError(f"episode must be an EpisodeRecord, got {type(episode).__name__}")
+        n_slots = len(episode)
+        n_uavs = int(episode.arrays["q_act"].shape[1])
+        rewards = np.empty((n_slots, n_uavs))
+        gl = {k: np.empty(n_slots) for k, _ in self._wg}
+        lo = {k: np.empty((n_slots, n_uavs)) for k, _ in self._wl}
+        for t in range(n_slots):
+            ctx = RewardContext.from_episode_arrays(episode.arrays, t)
+            g, loc = self._terms(ctx)
+            rewards[t] = self._combine(g, loc, n_uavs)
+            for k in gl:
+                gl[k][t] = g[k]
+            for k in lo:
+                lo[k][t] = loc[k]
+        return EpisodeScores(rewards=rewards, global_terms=gl, local_terms=lo, weights=self._weights)
+
+    def episode_return(self, episode: EpisodeRecord) -> float:
+        """The cooperative return G(tau|R) = 1/M sum_m sum_t r_m[t] of Eq. (RLAC)."""
+        return self.score_episode(episode).cooperative_return
