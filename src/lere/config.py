@@ -293,6 +293,10 @@ class MaddpgConfig:
     eval_every: int = param(10, "episodes between periodic evaluations", 1, None)
     eval_episodes: int = param(3, "episodes per periodic evaluation (fixed test seeds)", 1, None)
     checkpoint_every: int = param(10, "episodes between checkpoints", 1, None)
+    episodes: int = param(500, "training episodes of a run when the caller gives none", 1, None)
+    eval_seed: int = param(10_000, "first fixed test seed of the periodic evaluations (seeds s, s+1, ...)", 0, None)
+    save_buffer: bool = param(True, "keep the replay buffer in checkpoints (a resumed run then equals an "
+                              "uninterrupted one; without it the buffer refills from empty)")
 
 
 # ----------------------------------------------------------------------------------------------

@@ -1,0 +1,178 @@
+"""MADDPG (Lowe et al. 2017) as in Section VI-B: per-UAV actors, per-UAV centralized critics.
+
+Agent m has an actor mu_m(o_m; theta_m) on its local observation and a critic
+Q_m(xi, a_1..a_M; phi_m) on the global observation xi (the concatenated local observations) and the
+joint action, each with a target copy. Nothing is shared between agents: the rewards are per agent,
+so critic m regresses on r_m only. The M actors (and the M critics) are stored stacked,
+``StackedMLP`` with weights (M, in, out), so one update is a handful of batched matrix products;
+:mod:`lere.marl.reference` keeps the plain per-agent loop it must equal.
+
+Heads: the actor ends in tanh on all 3 + K outputs. The position command a_q in [-1, 1]^3 is what the
+environment scales by dq_max, and the power command a_rho in [-1, 1]^K is mapped by the environment
+to rho_mk = sigmoid(c a_k) / max(1, sum_k sigmoid(c a_k)), which satisfies sum_k rho_mk <= 1 for any
+such a, so the tanh head respects the power constraint exactly.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+import torch
+
+from lere.config import MaddpgConfig
+from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent, soft_update_
+from lere.marl.noise import GaussianNoise
+from lere.marl.replay import Batch
+
+__all__ = ["MADDPG", "MaddpgPolicy", "batch_to_tensors"]
+
+
+def batch_to_tensors(batch: Batch, device: torch.device) -> dict[str, torch.Tensor]:
+    """float32 tensors of a minibatch on ``device`` (shapes as in :class:`Batch`)."""
+    return {k: torch.as_tensor(getattr(batch, k), dtype=torch.float32, device=device)
+            for k in ("obs", "actions", "rewards", "next_obs")}
+
+
+class MADDPG:
+    """The learner: M actors, M critics, their targets, two Adam optimizers and the exploration noise.
+
+    ``seed`` fixes the network initialisation (drawn inside a forked torch RNG, so the global torch
+    RNG is untouched) and the noise generator.
+    """
+
+    def __init__(self, n_agents: int, obs_dim: int, action_dim: int, config: MaddpgConfig | None = None,
+                 device: str | torch.device = "cpu", seed: int = 0) -> None:
+        config = MaddpgConfig() if config is None else config
+        if not isinstance(config, MaddpgConfig):
+            raise ValueError(f"config must be a MaddpgConfig, got {type(config).__name__}")
+        for name, value in (("n_agents", n_agents), ("obs_dim", obs_dim), ("action_dim", action_dim)):
+            if not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        self.n_agents, self.obs_dim, self.action_dim = int(n_agents), int(obs_dim), int(action_dim)
+        self.config = config
+        self.device = torch.device(device)
+        self.seed = int(seed)
+        m, o, a = self.n_agents, self.obs_dim, self.action_dim
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(self.seed)
+            self.actor = StackedMLP(m, o, config.hidden, a, output_tanh=True)
+            # Q_m(xi, a): two input blocks, the global observation (shared) and the joint action.
+            self.critic = StackedMLP(m, (m * o, m * a), config.hidden, 1, output_tanh=False)
+        self.actor.to(self.device)
+        self.critic.to(self.device)
+        self.actor_target = copy.deepcopy(self.actor)
+        self.critic_target = copy.deepcopy(self.critic)
+        for p in (*self.actor_target.parameters(), *self.critic_target.parameters()):
+            p.requires_grad_(False)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr_actor, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr_critic, fused=True)
+        self.noise = GaussianNoise(config.noise_std_start, config.noise_std_end, config.noise_decay_episodes,
+                                   np.random.default_rng(np.random.SeedSequence([self.seed, 1])))
+        self.episode = 0
+        """episodes completed so far (sets the noise std; advanced by the trainer)"""
+        self.updates = 0
+        """gradient updates done so far"""
+        # Agent m's critic sees its own fresh action in slot m and the buffer actions elsewhere.
+        self._own_slot = torch.eye(m, dtype=torch.float32, device=self.device).view(m, 1, m, 1)
+
+    # ------------------------------------------------------------------------------------------
+    def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray:
+        """Actions (M, A) in [-1, 1] for local observations (M, O); ``explore`` adds the noise."""
+        obs = np.asarray(obs, dtype=np.float32)
+        if obs.shape != (self.n_agents, self.obs_dim):
+            raise ValueError(f"obs must have shape ({self.n_agents}, {self.obs_dim}), got {obs.shape}")
+        with torch.no_grad():
+            out = self.actor(torch.as_tensor(obs, device=self.device).unsqueeze(1))[:, 0, :]
+        actions = out.cpu().numpy()
+        return self.noise.perturb(actions, self.episode) if explore else actions
+
+    def update(self, batch: Batch | dict[str, torch.Tensor]) -> dict[str, float]:
+        """One gradient step of every critic, then every actor, then the soft target updates."""
+        t = batch_to_tensors(batch, self.device) if isinstance(batch, Batch) else batch
+        obs, actions, rewards, next_obs = t["obs"], t["actions"], t["rewards"], t["next_obs"]
+        b, m = obs.shape[0], self.n_agents
+        cfg = self.config
+        state = obs.reshape(b, -1)                      # xi
+        next_state = next_obs.reshape(b, -1)            # xi'
+        obs_m = obs.transpose(0, 1)                     # (M, B, O): agent m's own observations
+        # Eq. (ym): y_m = r_m + gamma Q'_m(xi', mu'_1(o'_1), ..., mu'_M(o'_M)); time-limit ends bootstrap.
+        with torch.no_grad():
+            next_act = self.actor_target(next_obs.transpose(0, 1))            # (M, B, A)
+            next_joint = next_act.transpose(0, 1).reshape(b, -1)
+            q_next = self.critic_target(next_state, next_joint)
+            y = rewards.transpose(0, 1).unsqueeze(2) + cfg.gamma * q_next    # (M, B, 1)
+        # Eq. (criticloss): per-agent mean squared TD error; summing over agents keeps the gradients apart.
+        q = self.critic(state, actions.reshape(b, -1))
+        critic_loss_m = (q - y).pow(2).mean(dim=(1, 2))
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss_m.sum().backward()
+        critic_norm = clip_grad_norm_per_agent(list(self.critic.parameters()), cfg.grad_clip)
+        self.critic_opt.step()
+        # Eq. (actorloss): ascend Q_m with a_m = mu_m(o_m) and the other agents' buffer actions.
+        new_act = self.actor(obs_m)                                           # (M, B, A)
+        base = actions.unsqueeze(0)                                           # (1, B, M, A)
+        joint = base * (1.0 - self._own_slot) + new_act.unsqueeze(2) * self._own_slot
+        q_pi = self.critic(state, joint.reshape(m, b, -1))
+        actor_loss_m = -q_pi.mean(dim=(1, 2))
+        actor_params = list(self.actor.parameters())
+        grads = torch.autograd.grad(actor_loss_m.sum(), actor_params)  # critic weights get no gradient
+        for p, g in zip(actor_params, grads):
+            p.grad = g
+        actor_norm = clip_grad_norm_per_agent(actor_params, cfg.grad_clip)
+        self.actor_opt.step()
+        soft_update_(self.actor_target, self.actor, cfg.tau)
+        soft_update_(self.critic_target, self.critic, cfg.tau)
+        self.updates += 1
+        return {"critic_loss": float(critic_loss_m.detach().mean()), "actor_loss": float(actor_loss_m.detach().mean()),
+                "q_mean": float(q.detach().mean()), "critic_grad_norm": float(critic_norm.mean()),
+                "actor_grad_norm": float(actor_norm.mean())}
+
+    # ------------------------------------------------------------------------------------------
+    def policy(self, name: str = "maddpg") -> MaddpgPolicy:
+        """The deterministic decentralized policy a_m = mu_m(o_m), as a ``lere.env.policy.Policy``."""
+        return MaddpgPolicy(self, name)
+
+    def dims(self) -> dict[str, int]:
+        return {"n_agents": self.n_agents, "obs_dim": self.obs_dim, "action_dim": self.action_dim}
+
+    def state_dict(self) -> dict[str, Any]:
+        """Networks, targets, optimizers, noise RNG, episode/update counters and the dimensions."""
+        return {"dims": self.dims(), "hidden": list(self.config.hidden), "seed": self.seed,
+                "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+                "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
+                "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
+                "noise": self.noise.state_dict(), "episode": self.episode, "updates": self.updates}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict`; a state for other dimensions or widths is a ValueError."""
+        if state.get("dims") != self.dims() or list(state.get("hidden", [])) != list(self.config.hidden):
+            raise ValueError(f"MADDPG state is for dims {state.get('dims')} and hidden {state.get('hidden')}; "
+                             f"this learner has dims {self.dims()} and hidden {list(self.config.hidden)}")
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.actor_target.load_state_dict(state["actor_target"])
+        self.critic_target.load_state_dict(state["critic_target"])
+        self.actor_opt.load_state_dict(state["actor_opt"])
+        self.critic_opt.load_state_dict(state["critic_opt"])
+        self.noise.load_state_dict(state["noise"])
+        self.episode, self.updates = int(state["episode"]), int(state["updates"])
+
+
+class MaddpgPolicy:
+    """Evaluation policy over a trained :class:`MADDPG` (deterministic, no noise)."""
+
+    def __init__(self, agent: MADDPG, name: str = "maddpg") -> None:
+        self.agent = agent
+        self.name = name
+
+    def reset(self, env: Any) -> None:
+        if env.n_agents != self.agent.n_agents or env.obs_dim != self.agent.obs_dim \
+                or env.action_dim != self.agent.action_dim:
+            raise ValueError(f"policy {self.name!r} was trained for (M, O, A) = ({self.agent.n_agents}, "
+                             f"{self.agent.obs_dim}, {self.agent.action_dim}); the environment has "
+                             f"({env.n_agents}, {env.obs_dim}, {env.action_dim})")
+
+    def act(self, obs: np.ndarray, env: Any) -> np.ndarray:
+        return self.agent.act(obs, explore=False)
