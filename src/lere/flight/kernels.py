@@ -184,10 +184,11 @@ def fm_kernel(x, rotor, q_tgt, psi_tgt, d_v, d_w, p, n_steps, h, record, traj, s
             nwx = wx + h6 * (a7 + 2.0 * b7 + 2.0 * c7 + d7)
             nwy = wy + h6 * (a8 + 2.0 * b8 + 2.0 * c8 + d8)
             nwz = wz + h6 * (a9 + 2.0 * b9 + 2.0 * c9 + d9)
-            # --- divergence: any NaN/inf poisons this sum; pitch at +-90 deg makes T(Theta) singular ---
+            # --- divergence: any NaN/inf poisons this sum (an ordered compare, which the fastmath
+            # flags used cannot fold, unlike math.isfinite); pitch at +-90 deg makes T(Theta) singular ---
             chk = (nqx + nqy + nqz + nvx + nvy + nvz + nphi + nth + npsi + nwx + nwy + nwz
                    + n1 + n2 + n3 + n4)
-            if not math.isfinite(chk):
+            if not abs(chk) < 1e300:
                 status[b] = 1
                 fail_step[b] = r
                 break

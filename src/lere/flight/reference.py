@@ -121,6 +121,12 @@ def fm_loop(x: np.ndarray, rotor: np.ndarray, q_tgt: np.ndarray, psi_tgt: np.nda
     last good state and its step goes to ``fail_step``, as in the compiled kernel.
     """
     alive = status == 0
+    # Overflow of a diverging UAV is detected and reported below; numpy's warnings would only repeat it.
+    with np.errstate(over="ignore", invalid="ignore"):
+        _fm_steps(x, rotor, q_tgt, psi_tgt, d_v, d_w, p, n_steps, h, traj, status, fail_step, alive)
+
+
+def _fm_steps(x, rotor, q_tgt, psi_tgt, d_v, d_w, p, n_steps, h, traj, status, fail_step, alive) -> None:
     for r in range(n_steps):
         idx = np.flatnonzero(alive)
         if idx.size == 0:
