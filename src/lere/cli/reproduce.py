@@ -1,0 +1,39 @@
+"""Regenerate every table and figure of the paper's experiments and write report.md / report.html.
+
+The report sets our numbers beside the paper's. Finished experiments are kept in OUT/experiments/,
+so an interrupted run continues where it stopped when given the same --out. Examples::
+
+    lere reproduce --preset quick --out reproduce-quick          # < 20 min on a 2-core laptop
+    lere reproduce --preset paper --out reproduce-paper          # paper scale, resumable
+    lere reproduce --preset smoke --only cross_eval --out /tmp/r # one experiment, tiny budget
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from lere.cli import add_common_arguments
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_common_arguments(parser)
+    parser.add_argument("--preset", default="quick", choices=("smoke", "quick", "paper"),
+                        help="budget: smoke (CI, minutes), quick (< 20 min), paper (full scale)")
+    parser.add_argument("--only", nargs="+", metavar="EXPERIMENT", default=None,
+                        help="run only these experiments (flight_errors, convergence, antennas, cross_eval, "
+                             "trajectories, ablation, efficiency, transfer, oracle)")
+    parser.add_argument("--force", action="store_true", help="start anew in an --out that holds another run")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from lere.config import load_config
+    from lere.experiments import reproduce
+
+    out = Path(args.out or f"reproduce-{args.preset}")
+    reproduce(preset=args.preset, out=out, only=args.only, config=load_config(args.config), seed=args.seed,
+              progress=not args.no_progress, force=args.force)
+    print(f"report: {out / 'report.md'} and {out / 'report.html'}")
+    return 0

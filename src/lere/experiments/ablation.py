@@ -1,0 +1,63 @@
+"""Reward-structure and feedback ablation (Table ablation) and the reward-evolution ablation with and
+without context (Table planner_context_ablation); FM training, FM tests."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lere.experiments import paper_values
+from lere.experiments.convergence import main_jobs
+from lere.experiments.core import ExperimentOutput, ReproContext, Table
+from lere.experiments.evolution_runs import best_metrics, evolution_run, round_best_metrics
+
+__all__ = ["run"]
+
+
+def _test(result: dict) -> dict[str, float]:
+    return {"S_ep": float(np.mean(result["tests"]["fm"]["S_ep"])), "PER_ep": float(np.mean(result["tests"]["fm"]["PER_ep"]))}
+
+
+def run(ctx: ReproContext) -> ExperimentOutput:
+    from lere.rewards import NAMED_REWARDS
+
+    seed = ctx.preset.seeds[0]
+    full = main_jobs(ctx)[("LERE", "fm", seed)]
+    structure = {"Full LERE": full,
+                 "Only Global": ctx.job(f"OnlyGlobal-FM-N6-s{seed}", NAMED_REWARDS["only_global"], "fm", seed),
+                 "Only Local": ctx.job(f"OnlyLocal-FM-N6-s{seed}", NAMED_REWARDS["only_local"], "fm", seed)}
+    results = ctx.run_jobs(list(structure.values()))
+    measured = {name: _test(results[job.key]) for name, job in structure.items()}
+    for variant in ("w/o Macro", "w/o Micro", "w/o Logic"):
+        measured[variant] = best_metrics(evolution_run(ctx, variant))
+    rows = [[name, measured[name]["S_ep"], paper_values.ABLATION[name]["S_ep"], measured[name]["PER_ep"],
+             paper_values.ABLATION[name]["PER_ep"]] for name in paper_values.ABLATION]
+    out = ExperimentOutput(key="ablation", title="Reward-structure, feedback and context ablations "
+                                                  "(Tables ablation, planner_context_ablation)")
+    out.tables.append(Table(
+        name="ablation", caption="FM-trained, FM-tested S_ep [bit/s/Hz] and PER_ep. Full/Only Global/Only Local "
+                                 "train the paper's R_opt and its parts; w/o rows run our evolution loop without "
+                                 "that feedback and report its best reward's test metrics.",
+        columns=["variant", "S_ep", "S_ep paper", "PER_ep", "PER_ep paper"], rows=rows))
+    evo_rows = []
+    for variant in ("LERE", "w/o Context"):
+        per_round = round_best_metrics(evolution_run(ctx, variant))
+        paper = paper_values.EVOLUTION_ABLATION[variant]
+        for metric in ("S_ep", "PER_ep"):
+            ours = [r[metric] for r in per_round]
+            row: list = [variant, metric]
+            for i in range(max(len(ours), len(paper[metric]))):
+                row.append(ours[i] if i < len(ours) and math.isfinite(ours[i]) else "--")
+                row.append(paper[metric][i] if i < len(paper[metric]) else "--")
+            evo_rows.append(row)
+    n_rounds = max(len(r) for r in evo_rows) // 2 - 1
+    columns = ["variant", "metric"]
+    for i in range(n_rounds):
+        name = "Initial" if i == 0 else f"Iter {i}"
+        columns += [name, f"{name} paper"]
+    out.tables.append(Table(name="evolution_ablation", caption="Best candidate per round, with and without the "
+                                                               "history context", columns=columns, rows=evo_rows))
+    out.notes.append("A '--' cell in the evolution ablation is a round in which no candidate passed screening "
+                     "(nothing was trained) or a round the preset does not run.")
+    return out

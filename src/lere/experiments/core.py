@@ -1,0 +1,116 @@
+"""What every experiment of the reproduction shares: its output record and the run context."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from lere.config import LereConfig
+from lere.experiments.presets import ReproducePreset
+from lere.experiments.runner import TrainJob, run_jobs
+from lere.io import atomic_write_json
+
+__all__ = ["Table", "ExperimentOutput", "ReproContext", "METHOD_REWARDS"]
+
+# The paper's three reward designs and the built-in reward each one trains with (Section VIII-B).
+METHOD_REWARDS: dict[str, str] = {"Human": "human", "EUREKA": "eureka", "LERE": "lere_opt"}
+
+
+@dataclass
+class Table:
+    """A table of the report; ``paper`` columns hold the paper's values beside ours."""
+
+    name: str
+    caption: str
+    columns: list[str]
+    rows: list[list[Any]]
+
+    def finite_cells(self) -> bool:
+        """Every numeric cell is finite (text and explicit '--' cells are allowed)."""
+        return all(not isinstance(v, float) or math.isfinite(v) for row in self.rows for v in row)
+
+
+@dataclass
+class ExperimentOutput:
+    """One experiment's tables, figures (caption, path relative to the output folder) and notes."""
+
+    key: str
+    title: str
+    tables: list[Table] = field(default_factory=list)
+    figures: list[tuple[str, str]] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    wall_time_s: float = 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> ExperimentOutput:
+        out = cls(key=data["key"], title=data["title"], notes=list(data["notes"]),
+                  wall_time_s=float(data["wall_time_s"]))
+        out.tables = [Table(**t) for t in data["tables"]]
+        out.figures = [tuple(f) for f in data["figures"]]
+        return out
+
+    def save(self, path: Path) -> None:
+        atomic_write_json(path, self.to_json())
+
+    @classmethod
+    def load(cls, path: Path) -> ExperimentOutput:
+        return cls.from_json(json.loads(Path(path).read_text(encoding="utf-8")))
+
+
+@dataclass
+class ReproContext:
+    """The preset, the base configuration and the output folder shared by all experiments."""
+
+    preset: ReproducePreset
+    base: LereConfig
+    out: Path
+    seed: int = 0
+    progress: bool = True
+
+    @property
+    def jobs_root(self) -> Path:
+        return self.out / "runs"
+
+    @property
+    def figures_dir(self) -> Path:
+        return self.out / "figures"
+
+    def config(self, n_antennas: int | None = None, n_uavs: int | None = None, n_ues: int | None = None,
+               episodes: int | None = None) -> LereConfig:
+        """The base configuration scaled to this preset (episode length, realizations, exploration)."""
+        sc = self.base.scenario
+        radio = dataclasses.replace(
+            sc.radio, realizations=self.preset.realizations, eval_realizations=self.preset.eval_realizations,
+            n_antennas=sc.radio.n_antennas if n_antennas is None else n_antennas)
+        scenario = dataclasses.replace(
+            sc, radio=radio, episode_length=self.preset.episode_length,
+            se_window=min(sc.se_window, self.preset.episode_length),
+            n_uavs=sc.n_uavs if n_uavs is None else n_uavs, n_ues=sc.n_ues if n_ues is None else n_ues)
+        episodes = self.preset.episodes if episodes is None else episodes
+        total_steps = episodes * scenario.episode_length
+        m = self.base.maddpg
+        # Short budgets: start learning after a fifth of the steps and decay exploration over the run.
+        maddpg = dataclasses.replace(
+            m, warmup_steps=min(m.warmup_steps, max(m.batch_size, total_steps // 5)),
+            noise_decay_episodes=min(m.noise_decay_episodes, max(1, episodes)),
+            eval_every=min(m.eval_every, max(1, episodes)), checkpoint_every=min(m.checkpoint_every, max(1, episodes)))
+        return dataclasses.replace(self.base, scenario=scenario, maddpg=maddpg)
+
+    def job(self, label: str, reward_source: str, motion: str, seed: int, config: LereConfig | None = None,
+            episodes: int | None = None, eval_motions: Sequence[str] = ("im", "fm")) -> TrainJob:
+        return TrainJob(label=label, reward_source=reward_source, motion=motion,
+                        config=config if config is not None else self.config(),
+                        episodes=self.preset.episodes if episodes is None else episodes, seed=seed,
+                        eval_motions=tuple(eval_motions), eval_episodes=self.preset.eval_episodes,
+                        eval_seed=10_000 + self.seed)
+
+    def run_jobs(self, jobs: Sequence[TrainJob]) -> dict[str, dict]:
+        return run_jobs(jobs, self.jobs_root, workers=self.preset.workers, progress=self.progress)

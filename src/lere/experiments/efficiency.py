@@ -1,0 +1,34 @@
+"""Reward-design efficiency of LERE and EUREKA: LLM queries, tokens, executability rate (Section VIII-D)."""
+
+from __future__ import annotations
+
+from lere.experiments import paper_values
+from lere.experiments.core import ExperimentOutput, ReproContext, Table
+from lere.experiments.evolution_runs import best_metrics, evolution_run
+
+__all__ = ["run"]
+
+
+def run(ctx: ReproContext) -> ExperimentOutput:
+    rows = []
+    designer = ctx.base.evolution.designer
+    for variant in ("LERE", "EUREKA"):
+        result = evolution_run(ctx, variant)
+        acc = result.accounting
+        paper = paper_values.EFFICIENCY[variant]
+        rows.append([variant, acc["queries"], paper["queries"], acc["prompt_tokens"] + acc["completion_tokens"],
+                     paper["tokens"], 100.0 * acc["executability_rate"], paper["executability"],
+                     100.0 * acc["rlac_pass_rate"] if variant == "LERE" else "--", best_metrics(result)["S_ep"],
+                     acc["wall_time_s"]])
+    out = ExperimentOutput(key="efficiency", title="Reward-design efficiency (Section VIII-D)")
+    out.tables.append(Table(
+        name="efficiency", caption="Queries and tokens of the whole reward-design process; executability rate = "
+                                   "candidates that parse and load / candidates generated",
+        columns=["method", "queries", "queries paper", "tokens", "tokens paper", "executability %",
+                 "executability % paper", "RLAC pass %", "best S_ep", "wall time [s]"], rows=rows))
+    if designer == "offline":
+        out.notes.append("These runs used the offline designer (a deterministic rule-based reward editor in this "
+                         "project, not an LLM): it sends no queries and uses no tokens, so those cells are 0, and "
+                         "its executability is by construction. Point `lere reproduce` at an OpenAI-compatible "
+                         "endpoint (`[evolution] designer = \"openai\"`) to measure an LLM.")
+    return out

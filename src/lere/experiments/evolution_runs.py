@@ -1,0 +1,52 @@
+"""The reward-evolution runs the ablation and efficiency experiments share (resumable, cached)."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from lere.experiments.core import ReproContext
+
+__all__ = ["VARIANTS", "evolution_run"]
+
+# variant -> (method, EvolutionConfig switches turned off)
+VARIANTS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "LERE": ("lere", ()),
+    "w/o Macro": ("lere", ("macro",)),
+    "w/o Micro": ("lere", ("micro",)),
+    "w/o Logic": ("lere", ("logic",)),
+    "w/o Context": ("lere", ("context",)),
+    "EUREKA": ("eureka", ()),
+}
+
+
+def evolution_run(ctx: ReproContext, variant: str) -> Any:
+    """Run (or resume, or load) one evolution variant; returns the engine's ``EvolutionResult``."""
+    from lere.evolution import run_eureka, run_lere
+
+    method, disabled = VARIANTS[variant]
+    p = ctx.preset
+    cfg = ctx.config(episodes=p.evolution_episodes)
+    evo = dataclasses.replace(
+        cfg.evolution, method=method, motion="fm", iterations=p.lere_iterations, candidates=p.lere_candidates,
+        eureka_iterations=p.eureka_iterations, eureka_candidates=p.eureka_candidates, train_episodes=p.evolution_episodes, eval_episodes=p.eval_episodes, workers=p.workers,
+        **{switch: False for switch in disabled})
+    cfg = dataclasses.replace(cfg, evolution=evo)
+    out = ctx.out / "evolution" / variant.replace("/", "").replace(" ", "_").lower()
+    runner = run_lere if method == "lere" else run_eureka
+    return runner(cfg, out, seed=ctx.seed, resume=out.exists(), progress=ctx.progress)
+
+
+def round_best_metrics(result: Any) -> list[dict[str, float]]:
+    """Best candidate's test S_ep / PER_ep per round (initial round first); NaN where a round trained nothing."""
+    rows = []
+    for rnd in result.rounds:
+        best = rnd.best_metrics
+        rows.append({"S_ep": float(best["S_ep"]) if best else float("nan"),
+                     "PER_ep": float(best["PER_ep"]) if best else float("nan")})
+    return rows
+
+
+def best_metrics(result: Any) -> dict[str, float]:
+    """Test S_ep / PER_ep of the historical best reward R_opt."""
+    return {"S_ep": float(result.best_metrics["S_ep"]), "PER_ep": float(result.best_metrics["PER_ep"])}

@@ -1,0 +1,76 @@
+"""Budgets of ``lere reproduce``: smoke (CI), quick (a laptop, < 20 min) and paper (full scale).
+
+A preset only scales budgets (episodes, seeds, antenna sweep, evolution rounds); the physics and
+the radio model are the defaults of :mod:`lere.config` in every preset except where a field below
+says otherwise (shorter episodes and fewer Monte Carlo realizations in smoke/quick, reported as such).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["ReproducePreset", "PRESETS", "get_preset"]
+
+
+@dataclass(frozen=True)
+class ReproducePreset:
+    """One budget for the whole reproduction."""
+
+    name: str
+    episodes: int
+    """MADDPG training episodes per run"""
+    episode_length: int
+    """T: slots per episode (the paper: 100)"""
+    realizations: int
+    """Monte Carlo channel realizations per slot in training"""
+    eval_realizations: int
+    """Monte Carlo channel realizations per slot in tests"""
+    seeds: tuple[int, ...]
+    """training seeds of the convergence study (mean and spread over these)"""
+    eval_episodes: int
+    """test episodes (fixed test seeds) per evaluation"""
+    antennas: tuple[int, ...]
+    """N values of the matched / mismatched test sweep (Figs. test-1, test-2)"""
+    scales: tuple[tuple[int, int], ...]
+    """(M, K) settings of the transferability study (N = 6)"""
+    flight_preset: str
+    """preset of the flight-error study"""
+    lere_iterations: int
+    lere_candidates: int
+    eureka_iterations: int
+    eureka_candidates: int
+    evolution_episodes: int
+    """training episodes per evolution candidate"""
+    oracle_layouts: int
+    """test layouts of the black-box oracle"""
+    oracle_generations: int
+    """differential-evolution generations of the oracle's position search"""
+    workers: int
+    """parallel training jobs"""
+
+
+PRESETS: dict[str, ReproducePreset] = {
+    "smoke": ReproducePreset(
+        name="smoke", episodes=2, episode_length=8, realizations=16, eval_realizations=32, seeds=(0,),
+        eval_episodes=1, antennas=(6,), scales=((2, 4), (4, 10)), flight_preset="smoke",
+        lere_iterations=1, lere_candidates=2, eureka_iterations=1, eureka_candidates=2, evolution_episodes=2,
+        oracle_layouts=1, oracle_generations=1, workers=2),
+    "quick": ReproducePreset(
+        name="quick", episodes=24, episode_length=40, realizations=64, eval_realizations=200, seeds=(0, 1),
+        eval_episodes=4, antennas=(4, 6, 8), scales=((3, 8), (4, 10), (6, 16)), flight_preset="quick",
+        lere_iterations=3, lere_candidates=3, eureka_iterations=2, eureka_candidates=4, evolution_episodes=8,
+        oracle_layouts=2, oracle_generations=6, workers=2),
+    "paper": ReproducePreset(
+        name="paper", episodes=1500, episode_length=100, realizations=200, eval_realizations=1000,
+        seeds=(0, 1, 2), eval_episodes=20, antennas=(2, 4, 6, 8, 10), scales=((3, 8), (4, 10), (5, 12), (6, 16)),
+        flight_preset="paper", lere_iterations=3, lere_candidates=3, eureka_iterations=5, eureka_candidates=16,
+        evolution_episodes=1500, oracle_layouts=5, oracle_generations=40, workers=2),
+}
+
+
+def get_preset(name: str) -> ReproducePreset:
+    """The preset called ``name``; an unknown name lists the valid ones."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(f"preset {name!r} is unknown; valid presets: {sorted(PRESETS)}") from None

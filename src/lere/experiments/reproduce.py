@@ -1,0 +1,139 @@
+"""``reproduce``: run every experiment of Section VIII (or a selection) and write the report.
+
+Each experiment's output is stored in ``<out>/experiments/<key>.json`` when it finishes; a rerun
+with the same preset loads finished experiments instead of repeating them, and unfinished
+training jobs and evolution runs resume from their checkpoints, so an interrupted reproduction
+continues where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Sequence
+from datetime import datetime, timezone
+from pathlib import Path
+
+import tomli_w
+
+from lere.config import LereConfig, config_to_dict
+from lere.experiments import (ablation, antennas, convergence, cross_eval, efficiency, flight_study, oracle,
+                              trajectories, transfer)
+from lere.experiments.core import ExperimentOutput, ReproContext
+from lere.experiments.presets import get_preset
+from lere.experiments.report import environment_info, write_report
+from lere.io import atomic_write_json
+
+__all__ = ["EXPERIMENTS", "reproduce", "discussion"]
+
+# key -> the function that runs it; the paper's order (Section IV, then VIII-B..E), then ours.
+EXPERIMENTS: dict[str, Callable[[ReproContext], ExperimentOutput]] = {
+    "flight_errors": flight_study.run,
+    "convergence": convergence.run,
+    "antennas": antennas.run,
+    "cross_eval": cross_eval.run,
+    "trajectories": trajectories.run,
+    "ablation": ablation.run,
+    "efficiency": efficiency.run,
+    "transfer": transfer.run,
+    "oracle": oracle.run,
+}
+
+
+def _table(outputs: dict[str, ExperimentOutput], key: str, name: str):
+    exp = outputs.get(key)
+    if exp is None:
+        return None
+    return next((t for t in exp.tables if t.name == name), None)
+
+
+def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str) -> list[str]:
+    """Plain statements of where our results agree with the paper's claims and where they do not."""
+    lines = []
+    if preset != "paper":
+        lines.append(f"This is a '{preset}' preset result: small training budgets, shorter episodes and fewer Monte "
+                     "Carlo realizations than the paper (see the preset in the configuration section). Absolute "
+                     "S_ep values are not comparable with the paper's; trends are indicative at best.")
+    lines.append("The paper does not state the airframe mass, arm length, motor time constant, mixer, speed/tilt "
+                 "limits, disturbance levels, noise power, ASD or the Human/EUREKA reward weights; we use the "
+                 "documented defaults of DESIGN.md and lere.rewards, so our absolute numbers differ for that "
+                 "reason too.")
+    if designer == "offline":
+        lines.append("Reward evolution used the offline designer (deterministic rule-based edits of reward "
+                     "components and weights, not an LLM); the paper used GPT-5.4. The evolution-based rows "
+                     "(feedback ablations, per-round table, efficiency) measure our loop with that designer.")
+    trends = _table(outputs, "flight_errors", "flight_trends")
+    if trends is not None:
+        held = sum(row[1] == "yes" for row in trends.rows)
+        lines.append(f"Flight model: {held} of {len(trends.rows)} of the paper's Section IV trends hold in our model "
+                     "(table in the flight section).")
+    table = _table(outputs, "cross_eval", "cross_eval")
+    if table is not None:
+        rows = {row[0]: row for row in table.rows}
+        drops = {name[:-3]: row[7] for name, row in rows.items() if name.endswith("-IM")}
+        gains = {name[:-3]: row[9] for name, row in rows.items() if name.endswith("-FM")}
+        positive_drop = [m for m, d in drops.items() if isinstance(d, float) and d > 0]
+        positive_gain = [m for m, g in gains.items() if isinstance(g, float) and g > 0]
+        lines.append(f"Paper: every IM-trained policy loses S_ep under FM tests (Delta_drop 38-46 %). Ours: positive "
+                     f"Delta_drop for {positive_drop or 'none'} of {list(drops)}.")
+        lines.append(f"Paper: FM training beats IM training under FM tests (Delta_gain 33-60 %). Ours: positive "
+                     f"Delta_gain for {positive_gain or 'none'} of {list(gains)}.")
+        fm = {name: row[3] for name, row in rows.items() if name.endswith("-FM")}
+        best = max(fm, key=lambda k: fm[k])
+        lines.append(f"Paper: LERE-FM has the highest FM-test S_ep. Ours: the highest is {best} "
+                     f"({fm[best]:.2f} bit/s/Hz).")
+    table = _table(outputs, "ablation", "ablation")
+    if table is not None:
+        rows = {row[0]: row[1] for row in table.rows}
+        better = [k for k, v in rows.items() if k != "Full LERE" and rows["Full LERE"] >= v]
+        lines.append(f"Paper: Full LERE beats every ablated variant. Ours: Full LERE >= {better or 'none'} "
+                     f"of {[k for k in rows if k != 'Full LERE']}.")
+    return lines
+
+
+def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: Sequence[str] | None = None,
+              config: LereConfig | None = None, seed: int = 0, progress: bool = True,
+              force: bool = False) -> dict[str, ExperimentOutput]:
+    """Run the selected experiments (all by default) under ``preset`` and write ``report.md``/``.html``."""
+    budget = get_preset(preset)
+    selected = list(EXPERIMENTS) if not only else list(only)
+    unknown = [k for k in selected if k not in EXPERIMENTS]
+    if unknown:
+        raise ValueError(f"only: unknown experiment(s) {unknown}; valid: {list(EXPERIMENTS)}")
+    base = config if config is not None else LereConfig()
+    out = Path(out)
+    stamp = {"preset": preset, "seed": seed, "config": config_to_dict(base)}
+    stamp_path = out / "reproduce.json"
+    if stamp_path.is_file() and not force:
+        previous = json.loads(stamp_path.read_text(encoding="utf-8"))
+        if previous != stamp:
+            raise FileExistsError(f"out: {out} holds a reproduction with another preset, seed or configuration; "
+                                  "choose another --out or pass --force to start it anew")
+    if force and (out / "experiments").is_dir():
+        for stale in (out / "experiments").glob("*.json"):
+            stale.unlink()
+    atomic_write_json(stamp_path, stamp)
+    ctx = ReproContext(preset=budget, base=base, out=out, seed=seed, progress=progress)
+    started = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    outputs: dict[str, ExperimentOutput] = {}
+    for i, key in enumerate(selected, 1):
+        path = out / "experiments" / f"{key}.json"
+        if path.is_file():
+            outputs[key] = ExperimentOutput.load(path)
+            continue
+        if progress:
+            print(f"[{i}/{len(selected)}] {key}", flush=True)
+        t0 = time.perf_counter()
+        result = EXPERIMENTS[key](ctx)
+        result.wall_time_s = time.perf_counter() - t0
+        result.save(path)
+        outputs[key] = result
+    label = ("PAPER-SCALE RESULT" if preset == "paper" else
+             f"{preset.upper()}-PRESET RESULT: small budgets for a fast check, not the paper's scale")
+    header = {"title": "LERE reproduction report", "label": label, "preset": preset, "seed": seed,
+              "designer": base.evolution.designer + (" (not an LLM)" if base.evolution.designer == "offline" else ""),
+              "started": started, "total_wall_time_s": sum(o.wall_time_s for o in outputs.values()),
+              "environment": environment_info(), "config_toml": tomli_w.dumps(config_to_dict(base))}
+    ordered = [outputs[k] for k in selected]
+    write_report(out, ordered, header, discussion(outputs, preset, base.evolution.designer))
+    return outputs
