@@ -18,7 +18,7 @@ import numpy as np
 
 from lere.config import RadioParams
 from lere.radio.correlation import local_scattering, steering_vector
-from lere.radio.estimation import estimator_matrices, los_mean, sample_channels
+from lere.radio.estimation import estimator_matrices, los_mean, sample_estimates
 from lere.radio.geometry import geometry, large_scale_fading, los_probability, rician_factor
 from lere.radio.pilots import assign_pilots
 from lere.radio.precoding import get_precoder
@@ -188,28 +188,38 @@ def _hermitian_sqrt(mat: np.ndarray) -> np.ndarray:
 def _second_order(rng: np.random.Generator, gbar: np.ndarray, rtilde: np.ndarray, pilot: np.ndarray,
                   params: RadioParams, realizations: int, precoder: str
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Error covariance, E||v||^2 (A,K), E{v_l^H g_k} (A,K,K) and E|v_l^H g_k|^2 (A,K,K)."""
+    """Error covariance, E||v||^2 (A,K), E{v_l^H g_k} (A,K,K) and E|v_l^H g_k|^2 (A,K,K).
+
+    g_k = ghat_k + e_k with the error e_k ~ CN(0, C_k) independent of every estimate (orthogonality
+    of the MMSE estimator, jointly Gaussian), hence of every precoder. So E{v_l^H e_k} = 0 and
+    E|v_l^H g_k|^2 = E|v_l^H ghat_k|^2 + tr(C_k E{v_l v_l^H}): the error is integrated out exactly
+    and only the estimates are drawn (lower variance, fewer draws).
+    """
     precode = get_precoder(precoder)
     n_ap, n_ue, n = gbar.shape
     tau, p, sigma2 = params.n_pilots, params.ul_power, params.noise_power
-    _, estimator, error_cov = estimator_matrices(rtilde, pilot, tau, p, sigma2)
-    rtilde_sqrt = _hermitian_sqrt(rtilde)
+    psi, estimator, error_cov = estimator_matrices(rtilde, pilot, tau, p, sigma2)
+    psi_sqrt = _hermitian_sqrt(tau * psi)
     z_const = p * error_cov.sum(axis=1) + sigma2 * np.eye(n)  # deterministic part of Eq. (lmmse)
     chunk = max(1, min(realizations, _CHUNK_ELEMENTS // (n_ap * n_ue * max(n, n_ue))))
-    vnorm = np.zeros((n_ap, n_ue))
     mean = np.zeros((n_ap, n_ue, n_ue), dtype=complex)
     power = np.zeros((n_ap, n_ue, n_ue))
+    outer = np.zeros((n_ap, n_ue, n, n), dtype=complex)
     done = 0
     while done < realizations:
         count = min(chunk, realizations - done)
-        g, ghat = sample_channels(rng, gbar, rtilde_sqrt, estimator, pilot, tau, p, sigma2, count)
+        ghat = sample_estimates(rng, gbar, psi_sqrt, estimator, pilot, count)
         v = precode(ghat, z_const, p)  # (A, r, N, K)
-        x = np.conj(np.swapaxes(v, -1, -2)) @ g  # x[a, r, l, k] = v_l^H g_k
-        vnorm += np.einsum("arnk,arnk->ak", v.real, v.real) + np.einsum("arnk,arnk->ak", v.imag, v.imag)
+        x = np.conj(np.swapaxes(v, -1, -2)) @ ghat  # x[a, r, l, k] = v_l^H ghat_k
         mean += x.sum(axis=1)
         power += (x.real ** 2 + x.imag ** 2).sum(axis=1)
+        vt = np.transpose(v, (0, 3, 2, 1))  # (A, K, N, r)
+        outer += vt @ np.conj(np.swapaxes(vt, -1, -2))  # sum_r v_l v_l^H
         done += count
-    return error_cov, vnorm / realizations, mean / realizations, power / realizations
+    outer /= realizations
+    power = power / realizations + np.einsum("aknm,almn->alk", error_cov, outer).real
+    vnorm = np.trace(outer, axis1=-2, axis2=-1).real
+    return error_cov, vnorm, mean / realizations, power
 
 
 def _readonly(**arrays: np.ndarray) -> dict[str, np.ndarray]:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["los_mean", "estimator_matrices", "sample_channels", "pilot_onehot"]
+__all__ = ["los_mean", "estimator_matrices", "sample_channels", "sample_estimates", "pilot_onehot"]
 
 
 def los_mean(beta: np.ndarray, kappa: np.ndarray, steering: np.ndarray) -> np.ndarray:
@@ -24,10 +24,10 @@ def pilot_onehot(pilot: np.ndarray, n_pilots: int) -> np.ndarray:
 
 def estimator_matrices(rtilde: np.ndarray, pilot: np.ndarray, n_pilots: int, ul_power: float,
                        noise_power: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Psi_mk, the estimator matrix sqrt(p_k) Rtilde_mk Psi_mk^{-1} and the error covariance C_mk.
+    """Psi per pilot (A, tau_p, N, N), the estimator matrix sqrt(p_k) Rtilde_mk Psi_mk^{-1} and the error covariance C_mk.
 
     Psi_mk = sum_{l in P_k} tau_p p_l Rtilde_ml + sigma^2 I (Eq. mmse_estimator);
-    C_mk = Rtilde_mk - p_k tau_p Rtilde_mk Psi_mk^{-1} Rtilde_mk. All (A, K, N, N).
+    C_mk = Rtilde_mk - p_k tau_p Rtilde_mk Psi_mk^{-1} Rtilde_mk; the last two (A, K, N, N).
     """
     n = rtilde.shape[-1]
     onehot = pilot_onehot(pilot, n_pilots)
@@ -37,7 +37,7 @@ def estimator_matrices(rtilde: np.ndarray, pilot: np.ndarray, n_pilots: int, ul_
     estimator = np.sqrt(ul_power) * np.conj(np.swapaxes(psi_inv_r, -1, -2))
     error_cov = rtilde - n_pilots * np.sqrt(ul_power) * (estimator @ rtilde)
     error_cov = 0.5 * (error_cov + np.conj(np.swapaxes(error_cov, -1, -2)))
-    return psi, estimator, error_cov
+    return psi_pilot, estimator, error_cov
 
 
 def sample_channels(rng: np.random.Generator, gbar: np.ndarray, rtilde_sqrt: np.ndarray,
@@ -62,3 +62,18 @@ def sample_channels(rng: np.random.Generator, gbar: np.ndarray, rtilde_sqrt: np.
     g = np.transpose(gtilde + gbar[..., None], (0, 3, 2, 1))
     ghat = np.transpose(ghat_tilde + gbar[..., None], (0, 3, 2, 1))
     return g, ghat
+
+
+def sample_estimates(rng: np.random.Generator, gbar: np.ndarray, psi_sqrt: np.ndarray, estimator: np.ndarray,
+                     pilot: np.ndarray, count: int) -> np.ndarray:
+    """``count`` draws of the MMSE estimates ghat (A, count, N, K), without drawing the true channels.
+
+    The centred observations y_t - ybar_t of different pilots are independent CN(0, tau_p Psi_t), so
+    they are drawn directly (``psi_sqrt`` = (tau_p Psi_t)^{1/2}); ghat_mk = gbar_mk + sqrt(p_k)
+    Rtilde_mk Psi_mk^{-1} (y_{w_k} - ybar_{w_k}). Same law as :func:`sample_channels`, far fewer draws.
+    """
+    n_ap, n_pilots, n, _ = psi_sqrt.shape
+    z = rng.standard_normal((2, n_ap, n_pilots, n, count))
+    y = psi_sqrt @ (np.sqrt(0.5) * (z[0] + 1j * z[1]))  # (A, tau_p, N, r)
+    y_k = np.take_along_axis(y, pilot[:, :, None, None], axis=1)  # (A, K, N, r)
+    return np.transpose(estimator @ y_k + gbar[..., None], (0, 3, 2, 1))
