@@ -27,6 +27,7 @@ from scipy.optimize import linear_sum_assignment
 
 from lere.env.actions import map_power, position_to_action, power_to_action
 from lere.env.uav_env import UavCellFreeEnv
+from lere.radio import channel_statistics, downlink_se
 
 __all__ = ["KMeansPPA", "ppa_power", "kmeans_targets"]
 
@@ -76,8 +77,6 @@ class KMeansPPA:
         """candidate altitude [m] -> average SE [bit/s/Hz] found by the search"""
 
     def reset(self, env: UavCellFreeEnv) -> None:
-        from lere.radio import channel_statistics, downlink_se
-
         cfg = env.config
         if env.episode_seed is None:
             raise RuntimeError("KMeansPPA.reset: reset the env first")

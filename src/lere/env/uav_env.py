@@ -25,6 +25,7 @@ exploration noise); NaN/inf entries, wrong shapes and (dict API) missing or unkn
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -35,6 +36,8 @@ from lere.config import ScenarioConfig
 from lere.env.actions import map_position, map_power
 from lere.env.observation import boundary_distances, build_observations, observation_dim
 from lere.env.record import EpisodeRecord, StepRecord
+from lere.flight import QuadState, execute_fm, execute_im
+from lere.radio import channel_statistics, downlink_terms
 
 __all__ = ["UavCellFreeEnv", "MOTIONS"]
 
@@ -169,9 +172,14 @@ class UavCellFreeEnv(ParallelEnv):
     # ------------------------------------------------------------------------------------------
     def reset_arrays(self, seed: int | None = None, options: dict | None = None) -> np.ndarray:
         """Start an episode; returns the observations (M, O) float32. See the class docstring for options."""
-        from lere.flight import QuadState
-        from lere.radio import channel_statistics, downlink_terms
-
+        options = {} if options is None else options
+        if not isinstance(options, dict):
+            raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
+        unknown = sorted(set(options) - set(_OPTION_KEYS), key=str)
+        if unknown:
+            # A warning, not an error: PettingZoo's API test passes foreign options and expects them ignored.
+            warnings.warn(f"reset options {unknown} are ignored; UavCellFreeEnv understands {list(_OPTION_KEYS)}",
+                          stacklevel=2)
         if seed is not None:
             if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
                 raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
@@ -183,12 +191,6 @@ class UavCellFreeEnv(ParallelEnv):
         ue_seq, init_seq, flight_seq, radio_seq = episode.spawn(4)
         self._flight_rng = np.random.default_rng(flight_seq)
         self._radio_rng = np.random.default_rng(radio_seq)
-        options = {} if options is None else options
-        if not isinstance(options, dict):
-            raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
-        bad = sorted(set(options) - set(_OPTION_KEYS), key=str)
-        if bad:
-            raise ValueError(f"options: unknown key(s) {bad}; allowed {list(_OPTION_KEYS)}")
 
         m, k = self.config.n_uavs, self.config.n_ues
         ue_rng = np.random.default_rng(ue_seq)
@@ -234,9 +236,6 @@ class UavCellFreeEnv(ParallelEnv):
 
     def step_arrays(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict]:
         """One slot for all agents: ``actions`` (M, 3+K) -> (obs (M,O) float32, rewards (M,), done, info)."""
-        from lere.flight import execute_fm, execute_im
-        from lere.radio import channel_statistics, downlink_terms
-
         if self._obs is None:
             raise RuntimeError("step_arrays(): call reset_arrays() / reset() first")
         if self._t >= self.config.episode_length:
@@ -309,7 +308,7 @@ class UavCellFreeEnv(ParallelEnv):
         return self._state.position.copy()
 
     @property
-    def flight_state(self):
+    def flight_state(self) -> QuadState:
         """the current ``lere.flight.QuadState`` of all UAVs (read-only arrays)"""
         return self._state
 
