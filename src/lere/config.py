@@ -316,8 +316,6 @@ class EvolutionConfig:
     candidates: int = param(3, "C: LERE reward candidates per round", 1, None)
     eureka_iterations: int = param(5, "EUREKA evolution rounds after the initial one", 0, None)
     eureka_candidates: int = param(16, "EUREKA reward candidates per round", 1, None)
-    motion: str = param("fm", "motion model candidates train under ('fm' = Problem P1, 'im' = P0)",
-                        choices=("fm", "im"))
     motion: str = param("fm", "execution model candidates train and are evaluated under (P1: fm, P0: im)",
                         choices=("fm", "im"))
     designer: str = param("offline", "who writes reward code", choices=("offline", "openai"))
