@@ -2,7 +2,7 @@
 
 A :class:`TrainJob` trains one MADDPG policy under one reward and motion model, then tests it on
 fixed test seeds under each requested motion model. Its result lands in
-``<root>/<label>-<key>/result.json`` (written atomically, last); a job whose result exists is
+``<root>/<key>/result.json`` (written atomically, last); a job whose result exists is
 not run again, and a job killed half-way resumes from its training checkpoint. Identical jobs
 requested by several experiments (e.g. LERE-FM at N=6 for the convergence curves, the antenna
 sweep and the cross-evaluation table) run once.
@@ -52,7 +52,8 @@ class TrainJob:
         return hashlib.sha256(payload.encode("utf-8")).hexdigest()[:12]
 
     def directory(self, root: Path) -> Path:
-        return Path(root) / f"{self.label}-{self.key}"
+        # Keyed by content only: experiments that label the same job differently share it.
+        return Path(root) / self.key
 
 
 def load_result(job: TrainJob, root: Path) -> dict[str, Any] | None:

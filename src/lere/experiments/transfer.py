@@ -14,8 +14,9 @@ def run(ctx: ReproContext) -> ExperimentOutput:
     from lere.rewards import NAMED_REWARDS
 
     seed = ctx.preset.seeds[0]
+    # (M, K) = (4, 10) at N = 6 is the main LERE-FM job: the key is the same, so it runs once.
     jobs = {(m, k): ctx.job(f"LERE-FM-M{m}K{k}-s{seed}", NAMED_REWARDS["lere_opt"], "fm", seed,
-                            config=ctx.config(n_antennas=6, n_uavs=m, n_ues=k), eval_motions=("fm",))
+                            config=ctx.config(n_antennas=6, n_uavs=m, n_ues=k))
             for m, k in ctx.preset.scales}
     results = ctx.run_jobs(list(jobs.values()))
     out = ExperimentOutput(key="transfer", title="Reward transferability across task scales (Fig. reward_transfer)")
