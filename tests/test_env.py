@@ -55,10 +55,12 @@ def test_parallel_api(motion):
     parallel_api_test(make_env(motion), num_cycles=20)
 
 
+@pytest.mark.filterwarnings("ignore:reset options")
+def test_default_constructed_env_passes_the_api_test():
+    parallel_api_test(UavCellFreeEnv(), num_cycles=3)
+
+
 def test_default_reward_is_lere_opt():
-    rewards = pytest.importorskip("lere.rewards")
-    if not hasattr(rewards, "get_reward"):
-        pytest.skip("lere.rewards.get_reward not written yet")
     env = UavCellFreeEnv(small_config(), motion="im")
     assert getattr(env.reward, "name", None) == "lere_opt"
     env.reset_arrays(seed=0)

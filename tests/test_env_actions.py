@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from lere.config import ScenarioConfig
+from lere.config import RadioParams, ScenarioConfig
+from lere.env import UavCellFreeEnv
 from lere.env.actions import map_position, map_power, position_to_action, power_to_action, reachable_power_ratio
 
 CFG = ScenarioConfig()
@@ -72,3 +73,29 @@ def test_targets_inside_region_and_inverse(a, q):
     back = position_to_action(tgt, q, CFG)
     assert np.all(np.abs(back) <= 1.0)
     np.testing.assert_allclose(map_position(back, q, CFG), tgt, atol=1e-9)
+
+
+class _SeReward:
+    name = "se"
+
+    def evaluate(self, record):
+        from types import SimpleNamespace
+
+        return SimpleNamespace(total=np.full(record.n_uavs, record.se_mean), global_terms={}, local_terms={})
+
+
+_ENV = UavCellFreeEnv(ScenarioConfig(episode_length=50, radio=RadioParams(realizations=5)), motion="im",
+                      reward=_SeReward())
+
+
+@settings(max_examples=25, deadline=None)
+@given(arrays(np.float64, (4, 13), elements=st.floats(-3.0, 3.0, allow_nan=False)), st.integers(0, 1000))
+def test_env_step_invariants_for_any_finite_action(a, seed):
+    """Any finite action (clipped) gives targets in Q, a valid power allocation, finite SE and observations."""
+    obs = _ENV.reset_arrays(seed=seed)
+    obs, reward, done, info = _ENV.step_arrays(a)
+    r = info["record"]
+    assert np.all(r.q_tgt >= r.region_low) and np.all(r.q_tgt <= r.region_high)
+    assert np.all(r.rho >= 0.0) and np.all(r.rho.sum(axis=1) <= 1.0)
+    assert np.all(r.se >= 0.0) and np.all(np.isfinite(r.se)) and np.all(np.isfinite(obs))
+    assert not done and reward.shape == (4,)

@@ -1,0 +1,118 @@
+"""Benchmark of one FM environment slot (M=4, K=10, N=6, R=200) with its breakdown, same run.
+
+Times ``UavCellFreeEnv.step_arrays`` end to end (reward ``lere_opt``, random actions, episodes reset
+as they end) and, on the same inputs, its parts: flight (``execute_fm``, Algorithm 1 for 4 UAVs),
+radio (``channel_statistics`` + ``downlink_terms``), observation (``build_observations``) and reward
+(``evaluate`` of the step record); "env overhead" is the rest (action checks and mapping, the step
+record, bookkeeping). The reference step replaces the compiled flight kernel by the plain numpy
+loop (``execute_fm_reference``); the radio engine has no plain per-realization reference, so its
+share is the same in both. One process, one thread. Example::
+
+    python benchmarks/bench_env.py            # or: lere bench env
+    python benchmarks/bench_env.py --quick
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+TARGET_MS = 8.0
+
+
+def _median_time(fn, reps: int) -> float:
+    """Median seconds per call after one warm-up call."""
+    fn()
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions (smoke check)")
+    args = parser.parse_args(argv)
+
+    from lere.config import RadioParams, ScenarioConfig
+    from lere.env import UavCellFreeEnv
+    from lere.env.actions import map_position, map_power
+    from lere.env.observation import build_observations
+    from lere.flight import execute_fm, execute_fm_reference
+    from lere.radio import channel_statistics, downlink_terms
+    from lere.rewards import get_reward
+
+    cfg = ScenarioConfig(n_uavs=4, n_ues=10, radio=RadioParams(n_antennas=6, realizations=200))
+    reward = get_reward("lere_opt")
+    env = UavCellFreeEnv(cfg, motion="fm", reward=reward)
+    rng = np.random.default_rng(0)
+    t0 = time.perf_counter()
+    env.reset_arrays(seed=0)
+    env.step_arrays(rng.uniform(-1, 1, (env.n_agents, env.action_dim)))
+    print(f"first slot (JIT compile or numba cache load included): {time.perf_counter() - t0:.2f} s")
+
+    n_steps = 60 if args.quick else 400
+    env.reset_arrays(seed=1)
+    times = []
+    for _ in range(n_steps):
+        a = rng.uniform(-1, 1, (env.n_agents, env.action_dim))
+        t0 = time.perf_counter()
+        _, _, done, info = env.step_arrays(a)
+        times.append(time.perf_counter() - t0)
+        if done:
+            env.reset_arrays()
+    total = float(np.median(times))
+
+    # The parts, on the state and actions of a mid-episode slot.
+    reps = 30 if args.quick else 200
+    state = env.flight_state
+    a = rng.uniform(-1, 1, (env.n_agents, env.action_dim))
+    q_tgt = map_position(a[:, :3], state.position, cfg)
+    rho = map_power(a[:, 3:], cfg)
+    low, high = np.array(cfg.region_low), np.array(cfg.region_high)
+    flight_rng = np.random.default_rng(2)
+    radio_rng = np.random.default_rng(3)
+    t_flight = _median_time(lambda: execute_fm(state, q_tgt, cfg.flight, rng=flight_rng, bounds=(low, high)), reps)
+    t_flight_ref = _median_time(
+        lambda: execute_fm_reference(state, q_tgt, cfg.flight, rng=flight_rng, bounds=(low, high)),
+        3 if args.quick else 10)
+    q_act = execute_fm(state, q_tgt, cfg.flight, rng=flight_rng)[0].position
+
+    def radio():
+        stats = channel_statistics(q_act, env.ue_positions, cfg.radio, env.realizations, radio_rng,
+                                   area=tuple(cfg.area_size))
+        return stats, downlink_terms(stats, rho)
+
+    t_radio = _median_time(radio, reps)
+    stats, terms = radio()
+    t_obs = _median_time(lambda: build_observations(cfg, state.x, rho, env.ue_positions, stats.beta,
+                                                    terms.total_interference, terms.se, cfg.radio.noise_power), reps)
+    record = info["record"]
+    t_reward = _median_time(lambda: reward.evaluate(record), reps)
+    overhead = total - (t_flight + t_radio + t_obs + t_reward)
+    reference = total - t_flight + t_flight_ref
+
+    print(f"\none FM slot, M={cfg.n_uavs}, K={cfg.n_ues}, N={cfg.radio.n_antennas}, R={env.realizations}, "
+          f"N_f={cfg.flight.n_steps} (median of {n_steps} steps)")
+    print(f"  {'part':<34}{'ms':>9}{'share':>8}")
+    for name, t in (("flight (execute_fm, compiled)", t_flight), ("radio (statistics + DL terms)", t_radio),
+                    ("observation", t_obs), (f"reward ({getattr(reward, 'name', '?')})", t_reward),
+                    ("env overhead (mapping, record)", overhead)):
+        print(f"  {name:<34}{t * 1e3:>9.3f}{t / total:>8.1%}")
+    print(f"  {'total step_arrays':<34}{total * 1e3:>9.3f}")
+    print(f"\nreference step (numpy flight loop {t_flight_ref * 1e3:.1f} ms in place of the kernel): "
+          f"{reference * 1e3:.1f} ms; ratio {reference / total:.1f}x")
+    status = "met" if total * 1e3 <= TARGET_MS else "MISSED"
+    print(f"target: <= {TARGET_MS:.0f} ms per step ({status})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
