@@ -1,0 +1,18 @@
+"""MADDPG under CTDE (Section VI-B): stacked per-UAV actors and centralized critics, training runs
+with checkpoints and exact resume, and evaluation of any policy on fixed test seeds.
+
+    from lere.config import LereConfig
+    from lere.marl import train, evaluate
+    result = train(LereConfig(), reward="lere_opt", motion="fm", episodes=100, seed=0, out="runs/fm")
+    ev = evaluate(result.agent.policy(), result.config.scenario, motion="fm", episodes=10)
+    print(ev.S_ep_mean, ev.S_ep_ci, ev.PER_ep_mean)
+"""
+
+from lere.marl.evaluation import EvalResult, evaluate, t_interval
+from lere.marl.maddpg import MADDPG, MaddpgPolicy
+from lere.marl.noise import GaussianNoise
+from lere.marl.replay import Batch, ReplayBuffer
+from lere.marl.trainer import TRAIN_PRESETS, TrainResult, apply_preset, load_run, resolve_reward, train
+
+__all__ = ["MADDPG", "MaddpgPolicy", "ReplayBuffer", "Batch", "GaussianNoise", "train", "TrainResult",
+           "evaluate", "EvalResult", "t_interval", "load_run", "TRAIN_PRESETS", "apply_preset", "resolve_reward"]

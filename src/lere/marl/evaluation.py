@@ -1,0 +1,182 @@
+"""Evaluate any policy (a trained MADDPG actor or a baseline) on fixed test seeds.
+
+Test episode i uses env seed ``seed + i``; the env rebuilds its randomness from the seed, so every
+policy, and IM as well as FM execution, sees the same UE layouts, initial UAV states and radio random
+numbers (Section VIII-C: matched and mismatched tests on one test set). Reported per episode:
+``S_ep`` (mean SE over the last slots), ``PER_ep`` (mean PER), the cooperative return
+G = 1/M sum_m sum_t r_m under the env's reward (Eq. (RLAC)) and every reward component's mean and
+variance across agents; over episodes, the mean and a 95 % Student-t interval.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy import stats as sps
+
+from lere.config import ScenarioConfig
+from lere.env import EpisodeRecord, Policy, UavCellFreeEnv
+from lere.env.uav_env import MOTIONS
+
+__all__ = ["EvalResult", "evaluate", "t_interval", "EpisodeTermStats"]
+
+
+def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float]:
+    """Two-sided Student-t confidence interval of the mean; (nan, nan) for fewer than two values."""
+    x = np.asarray(values, dtype=np.float64)
+    if x.ndim != 1:
+        raise ValueError(f"values must be one-dimensional, got shape {x.shape}")
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must lie in (0, 1), got {level}")
+    if x.size < 2:
+        return (math.nan, math.nan)
+    half = sps.t.ppf(0.5 + level / 2.0, df=x.size - 1) * x.std(ddof=1) / math.sqrt(x.size)
+    return (float(x.mean() - half), float(x.mean() + half))
+
+
+class EpisodeTermStats:
+    """Accumulates one episode's per-agent rewards and reward components, slot by slot.
+
+    ``summary()`` gives the cooperative return and, for every component, the mean over slots per
+    agent reduced to its mean and variance across agents (keys ``global/<name>/mean|var`` and
+    ``local/<name>/mean|var``; a global term is the same for all agents, so its variance is 0).
+    """
+
+    def __init__(self, n_agents: int) -> None:
+        self.n_agents = n_agents
+        self.returns = np.zeros(n_agents)
+        self.sums: dict[str, np.ndarray] = {}
+        self.slots = 0
+
+    def add(self, rewards: np.ndarray, breakdown: Any) -> None:
+        self.returns += np.asarray(rewards, dtype=np.float64)
+        for kind, terms in (("global", breakdown.global_terms), ("local", breakdown.local_terms)):
+            for name, value in terms.items():
+                key = f"{kind}/{name}"
+                arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (self.n_agents,))
+                self.sums[key] = self.sums.get(key, np.zeros(self.n_agents)) + arr
+        self.slots += 1
+
+    def summary(self) -> dict[str, float]:
+        if self.slots == 0:
+            raise ValueError("no slot was recorded in this episode")
+        out = {"return": float(self.returns.mean()), "return_var": float(self.returns.var())}
+        for key, total in self.sums.items():
+            per_agent = total / self.slots
+            out[f"{key}/mean"] = float(per_agent.mean())
+            out[f"{key}/var"] = float(per_agent.var())
+        return out
+
+
+@dataclass(frozen=True)
+class EvalResult:
+    """Per-episode metrics on the test seeds and their summaries."""
+
+    policy: str
+    motion: str
+    seeds: tuple[int, ...]
+    S_ep: np.ndarray
+    """(E,) mean SE over the last ``se_window`` slots per episode [bit/s/Hz]"""
+    PER_ep: np.ndarray
+    """(E,) mean PER over all UAVs and slots per episode"""
+    returns: np.ndarray
+    """(E,) cooperative return under the env's reward"""
+    terms: tuple[dict[str, float], ...]
+    """per episode: return and per-component mean/var across agents"""
+    records: tuple[EpisodeRecord, ...] | None = None
+    """the logged episodes (``keep_records=True``), with reward terms in their meta"""
+    n_antennas: int = 0
+    realizations: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def S_ep_mean(self) -> float:
+        return float(np.mean(self.S_ep))
+
+    @property
+    def PER_ep_mean(self) -> float:
+        return float(np.mean(self.PER_ep))
+
+    @property
+    def S_ep_ci(self) -> tuple[float, float]:
+        return t_interval(self.S_ep)
+
+    @property
+    def PER_ep_ci(self) -> tuple[float, float]:
+        return t_interval(self.PER_ep)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary (an undefined interval, from one episode, is null)."""
+        def ci(pair: tuple[float, float]) -> list[float] | None:
+            return None if math.isnan(pair[0]) else [pair[0], pair[1]]
+
+        return {"policy": self.policy, "motion": self.motion, "episodes": len(self.seeds),
+                "seeds": list(self.seeds), "n_antennas": self.n_antennas, "realizations": self.realizations,
+                "S_ep_mean": self.S_ep_mean, "S_ep_ci95": ci(self.S_ep_ci),
+                "PER_ep_mean": self.PER_ep_mean, "PER_ep_ci95": ci(self.PER_ep_ci),
+                "return_mean": float(np.mean(self.returns)),
+                "S_ep": self.S_ep.tolist(), "PER_ep": self.PER_ep.tolist(), "returns": self.returns.tolist(),
+                **self.extra}
+
+
+def evaluate(policy: Policy, config: ScenarioConfig | None = None, motion: str = "fm", episodes: int = 10,
+             seed: int = 10_000, realizations: int | None = None, keep_records: bool = False,
+             reward: Any = None, progress: bool = False, seeds: Sequence[int] | None = None) -> EvalResult:
+    """Run ``policy`` for ``episodes`` test episodes with seeds ``seed, seed+1, ...`` (or the explicit
+    ``seeds``, which then replace ``seed`` and ``episodes``).
+
+    ``realizations`` defaults to ``config.radio.eval_realizations``; ``reward`` (an object with
+    ``evaluate(record)``; None: the env's default ``lere_opt``) only sets the logged return and terms,
+    never the policy's actions.
+    """
+    config = ScenarioConfig() if config is None else config
+    if not isinstance(config, ScenarioConfig):
+        raise ValueError(f"config must be a ScenarioConfig, got {type(config).__name__}")
+    if motion not in MOTIONS:
+        raise ValueError(f"motion must be one of {list(MOTIONS)}, got {motion!r}")
+    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    if not (callable(getattr(policy, "act", None)) and callable(getattr(policy, "reset", None))):
+        raise ValueError(f"policy must implement reset(env) and act(obs, env), got {type(policy).__name__}")
+    realizations = config.radio.eval_realizations if realizations is None else realizations
+    env = UavCellFreeEnv(config, motion=motion, reward=reward, realizations=realizations,
+                         keep_records=keep_records)
+    if seeds is None:
+        seeds = tuple(int(seed) + i for i in range(int(episodes)))
+    else:
+        seeds = tuple(int(s) for s in seeds)
+        if not seeds or any(s < 0 for s in seeds):
+            raise ValueError(f"seeds must be a non-empty sequence of non-negative integers, got {seeds!r}")
+    s_ep, per_ep, rets, terms, records = [], [], [], [], []
+    iterator: Any = seeds
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(seeds, desc=f"evaluate {getattr(policy, 'name', 'policy')} ({motion})", unit="ep")
+    for s in iterator:
+        obs = env.reset_arrays(seed=s)
+        policy.reset(env)
+        acc = EpisodeTermStats(env.n_agents)
+        done = False
+        while not done:
+            obs, rewards, done, info = env.step_arrays(policy.act(obs, env))
+            acc.add(rewards, info["reward_terms"])
+        metrics = env.episode_metrics()
+        summary = acc.summary()
+        s_ep.append(metrics["S_ep"])
+        per_ep.append(metrics["PER_ep"])
+        rets.append(summary["return"])
+        terms.append(summary)
+        if keep_records:
+            records.append(env.episode_record(meta={"policy": getattr(policy, "name", type(policy).__name__),
+                                                    "seed": s, "reward_summary": summary}))
+    return EvalResult(policy=getattr(policy, "name", type(policy).__name__), motion=motion, seeds=seeds,
+                      S_ep=np.asarray(s_ep), PER_ep=np.asarray(per_ep), returns=np.asarray(rets),
+                      terms=tuple(terms), records=tuple(records) if keep_records else None,
+                      n_antennas=config.radio.n_antennas, realizations=int(realizations))

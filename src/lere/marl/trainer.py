@@ -1,0 +1,489 @@
+"""MADDPG training runs: the loop, the run directory, checkpoints and exact resume.
+
+Laid out like CleanRL's single-file trainers: resolve the inputs, seed everything in one block, set
+up env / learner / buffer, then loop episodes -> slots -> (act, step, store, update). Per episode
+the history gets S_ep, PER_ep, the cooperative return, steps/s, every reward component's mean and
+variance across agents (the evolution engine's macro feedback) and the mean losses.
+
+Run directory (``out``): ``run.json`` (what was run, status), ``config.toml`` (the resolved
+config), ``reward.py`` (the reward code), ``metrics.csv`` / ``metrics.jsonl`` (history),
+``evaluations.jsonl`` (periodic evaluations on fixed test seeds), ``checkpoint.pt`` (networks,
+optimizers, noise and buffer RNG states, python/torch RNG states, counters, history and, with
+``maddpg.save_buffer``, the replay buffer), ``learning_curve.png``, ``final_eval/`` (the last
+evaluation's episode records) and ``tb/`` (TensorBoard events, when ``tensorboard`` imports).
+Every file is written atomically; metrics files are rewritten together with each checkpoint, so
+after a kill at any point the directory describes the last checkpoint, and ``resume=True`` replays
+from there to the same result as an uninterrupted run (when the buffer is saved).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import logging
+import math
+import random
+import shutil
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from lere.config import LereConfig, config_from_dict, config_to_dict, load_config, save_config
+from lere.env import UavCellFreeEnv
+from lere.env.uav_env import MOTIONS
+from lere.io import atomic_write, atomic_write_json, atomic_write_text
+from lere.marl.evaluation import EpisodeTermStats, EvalResult, evaluate
+from lere.marl.maddpg import MADDPG
+from lere.marl.plots import plot_learning_curve
+from lere.marl.replay import ReplayBuffer
+
+__all__ = ["TrainResult", "train", "load_run", "TRAIN_PRESETS", "apply_preset", "resolve_reward",
+           "CHECKPOINT_FORMAT", "RUN_FORMAT"]
+
+log = logging.getLogger("lere.marl")
+
+CHECKPOINT_FORMAT = "lere-maddpg-checkpoint-v1"
+RUN_FORMAT = "lere-train-run-v1"
+
+TRAIN_PRESETS: dict[str, dict[str, Any]] = {
+    # CI / tests: a few short episodes, small networks, few Monte Carlo draws; reaches the update branch.
+    "smoke": {"episodes": 3,
+              "scenario": {"episode_length": 10, "se_window": 2,
+                           "radio": {"realizations": 16, "eval_realizations": 16}},
+              "maddpg": {"hidden": (64, 64), "buffer_size": 2_000, "batch_size": 16, "warmup_steps": 10,
+                         "noise_decay_episodes": 3, "eval_every": 2, "eval_episodes": 1, "checkpoint_every": 1}},
+    # a few minutes on one core: full-length episodes and the paper's networks, a short budget.
+    "quick": {"episodes": 60,
+              "maddpg": {"warmup_steps": 1_000, "noise_decay_episodes": 40, "eval_every": 10, "eval_episodes": 3,
+                         "checkpoint_every": 10}},
+    # the paper's hyper-parameters (Table) and T = 100; the episode budget is ours (not in the paper).
+    "paper": {"episodes": 2_000,
+              "maddpg": {"warmup_steps": 2_000, "noise_decay_episodes": 1_000, "eval_every": 50,
+                         "eval_episodes": 5, "checkpoint_every": 25}},
+}
+"""preset name -> {"episodes": n, "scenario": {...}, "maddpg": {...}} overrides of a LereConfig"""
+
+
+def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merge(out[key], value) if isinstance(value, Mapping) and isinstance(out.get(key), dict) else value
+    return out
+
+
+def apply_preset(config: LereConfig, preset: str) -> tuple[LereConfig, int]:
+    """``config`` with a preset's overrides, and the preset's episode count."""
+    if preset not in TRAIN_PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; valid: {sorted(TRAIN_PRESETS)}")
+    table = TRAIN_PRESETS[preset]
+    over = {k: v for k, v in table.items() if k != "episodes"}
+    data = _merge(config_to_dict(config), over)
+    return config_from_dict(LereConfig, data), int(table["episodes"])
+
+
+def resolve_reward(reward: Any) -> Any:
+    """A reward object from a name (``lere.rewards.NAMED_REWARDS``), reward code text, or an object
+    with ``evaluate(record)`` (returned as is)."""
+    if isinstance(reward, str):
+        from lere.rewards import NAMED_REWARDS, get_reward, load_reward
+
+        if reward in NAMED_REWARDS:
+            return get_reward(reward)
+        if "\n" in reward or "def " in reward:
+            return load_reward(reward)
+        raise ValueError(f"unknown reward {reward!r}; valid names: {sorted(NAMED_REWARDS)} (or pass reward code "
+                         "text / a reward object)")
+    if callable(getattr(reward, "evaluate", None)):
+        return reward
+    raise ValueError(f"reward must be a reward name, reward code text or an object with evaluate(record); "
+                     f"got {type(reward).__name__}")
+
+
+@dataclass
+class TrainResult:
+    """What a training run produced."""
+
+    agent: MADDPG
+    history: list[dict[str, Any]]
+    """one row per episode: episode, S_ep, PER_ep, return, steps_per_s, component mean/var, losses"""
+    evaluations: list[dict[str, Any]]
+    """periodic evaluations on the fixed test seeds (summaries)"""
+    run_dir: Path | None
+    config: LereConfig
+    motion: str
+    reward_name: str
+    seed: int
+    env_steps: int
+    wall_time: float
+    """seconds of training in this call (a resumed run counts only its own part)"""
+    final_eval: EvalResult | None = None
+    """the last periodic evaluation, with its episode records (micro feedback)"""
+    stopped_early: bool = False
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+
+# ----------------------------------------------------------------------------------------------
+# run directory
+# ----------------------------------------------------------------------------------------------
+def _prepare_run_dir(out: Path, force: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"out {str(out)!r} exists and is not a directory")
+    if out.is_dir() and any(out.iterdir()):
+        if not (out / "run.json").is_file():
+            raise FileExistsError(f"out {str(out)!r} is not empty and is not a LERE run directory; choose another "
+                                  "path (--force only replaces LERE runs)")
+        if not force:
+            raise FileExistsError(f"run directory {str(out)!r} already holds a run; pass force=True (--force) to "
+                                  "replace it or resume=True (--resume) to continue it")
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def _read_run_json(run_dir: Path) -> dict[str, Any]:
+    path = run_dir / "run.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{str(run_dir)!r} is not a LERE run directory (no run.json)")
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: corrupted run.json: {exc}") from exc
+    if meta.get("format") != RUN_FORMAT:
+        raise ValueError(f"{path}: not a LERE training run (format {meta.get('format')!r}, expected {RUN_FORMAT!r})")
+    return meta
+
+
+def _load_checkpoint(path: Path) -> dict[str, Any]:
+    if not path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {str(path)!r}")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises RuntimeError / UnpicklingError / EOFError on damage
+        raise ValueError(f"checkpoint {str(path)!r} is corrupted or not a LERE checkpoint: {exc}") from exc
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"checkpoint {str(path)!r} is not a LERE MADDPG checkpoint ({CHECKPOINT_FORMAT})")
+    return ckpt
+
+
+def _config_diff(a: Any, b: Any, prefix: str = "") -> list[str]:
+    out = []
+    for f in dataclasses.fields(a):
+        va, vb = getattr(a, f.name), getattr(b, f.name)
+        key = f"{prefix}{f.name}"
+        if dataclasses.is_dataclass(va):
+            out += _config_diff(va, vb, key + ".")
+        elif va != vb:
+            out.append(f"{key}: {va!r} (run) vs {vb!r} (given)")
+    return out
+
+
+def _write_metrics(run_dir: Path, history: list[dict[str, Any]], evaluations: list[dict[str, Any]]) -> None:
+    atomic_write_text(run_dir / "metrics.jsonl", "".join(json.dumps(_finite(h)) + "\n" for h in history))
+    atomic_write_text(run_dir / "evaluations.jsonl", "".join(json.dumps(_finite(e)) + "\n" for e in evaluations))
+    columns: list[str] = []
+    for row in history:
+        columns += [k for k in row if k not in columns]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, restval="", lineterminator="\n")
+    writer.writeheader()
+    for row in history:
+        writer.writerow({k: ("" if v is None else v) for k, v in row.items()})
+    atomic_write_text(run_dir / "metrics.csv", buf.getvalue())
+
+
+def _finite(obj: Any) -> Any:
+    """JSON-safe copy: NaN/inf become null."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def _tensorboard(run_dir: Path | None) -> Any:
+    if run_dir is None:
+        return None
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        log.info("tensorboard is not installed (extra [tb]): skipping TensorBoard events; CSV/JSONL are written")
+        return None
+    return SummaryWriter(log_dir=str(run_dir / "tb"))
+
+
+# ----------------------------------------------------------------------------------------------
+# checkpoint
+# ----------------------------------------------------------------------------------------------
+def _checkpoint_state(agent: MADDPG, buffer: ReplayBuffer, save_buffer: bool, episode: int, env_steps: int,
+                      history: list[dict[str, Any]], evaluations: list[dict[str, Any]]) -> dict[str, Any]:
+    buf = buffer.state_dict(include_data=save_buffer)
+    if save_buffer:
+        buf["data"] = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in buf["data"].items()}
+    return {"format": CHECKPOINT_FORMAT, "episode": episode, "env_steps": env_steps, "agent": agent.state_dict(),
+            "buffer": buf, "history": _finite(history), "evaluations": _finite(evaluations),
+            "python_random": random.getstate(), "torch_rng": torch.get_rng_state()}
+
+
+def _save_checkpoint(path: Path, state: dict[str, Any]) -> None:
+    atomic_write(path, lambda fh: torch.save(state, fh))
+
+
+def _restore(ckpt: dict[str, Any], agent: MADDPG, buffer: ReplayBuffer) -> None:
+    agent.load_state_dict(ckpt["agent"])
+    buf = dict(ckpt["buffer"])
+    if "data" in buf:
+        buf["data"] = {k: v.numpy() for k, v in buf["data"].items()}
+        buffer.load_state_dict(buf)
+    else:
+        # Saved without the buffer: keep its RNG, refill from empty (documented: not an exact resume).
+        buffer.rng.bit_generator.state = buf["rng"]
+    random.setstate(_as_random_state(ckpt["python_random"]))
+    torch.set_rng_state(ckpt["torch_rng"])
+
+
+def _as_random_state(state: Any) -> tuple:
+    version, internal, gauss = state
+    return (version, tuple(internal), gauss)
+
+
+# ----------------------------------------------------------------------------------------------
+# training
+# ----------------------------------------------------------------------------------------------
+def _episode_seed(seed: int, episode: int) -> int:
+    """Env seed of training episode ``episode``: independent of the test seeds' small integers."""
+    return int(np.random.SeedSequence([seed, 0x7EA1, episode]).generate_state(1, dtype=np.uint32)[0])
+
+
+def _check_device(device: str) -> torch.device:
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError) as exc:
+        raise ValueError(f"device must be 'cpu' or 'cuda[:i]', got {device!r}") from exc
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError("device='cuda' was requested but no CUDA GPU is available; use device='cpu'")
+    if dev.type not in ("cpu", "cuda"):
+        raise ValueError(f"device must be 'cpu' or 'cuda[:i]', got {device!r}")
+    return dev
+
+
+def train(config: LereConfig | None, reward: Any, motion: str = "fm", episodes: int | None = None, seed: int = 0,
+          out: str | Path | None = None, resume: bool = False, force: bool = False, progress: bool = True,
+          device: str = "cpu", eval_seeds: Sequence[int] | None = None,
+          callback: Callable[[dict[str, Any]], Any] | None = None, threads: int | None = 1) -> TrainResult:
+    """Train MADDPG on ``UavCellFreeEnv(config.scenario, motion, reward)``.
+
+    ``reward``: a name, reward code text or a reward object. ``episodes`` defaults to
+    ``config.maddpg.episodes``. ``out=None`` keeps everything in memory. ``resume=True`` continues the
+    run in ``out`` from its last checkpoint (``config`` may then be None; a given one must equal the
+    stored one, as must ``motion``, ``seed`` and the reward code). ``eval_seeds`` overrides the
+    periodic-evaluation test seeds. ``callback(row)`` is called after every episode; a truthy return
+    stops training (after a checkpoint). ``threads`` sets ``torch.set_num_threads`` (None: leave it).
+    """
+    if motion not in MOTIONS:
+        raise ValueError(f"motion must be one of {list(MOTIONS)}, got {motion!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    if episodes is not None and (isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer))
+                                 or episodes < 1):
+        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+    if threads is not None and (not isinstance(threads, int) or threads < 1):
+        raise ValueError(f"threads must be an integer >= 1 or None, got {threads!r}")
+    dev = _check_device(device)
+    run_dir = None if out is None else Path(out)
+    if resume and run_dir is None:
+        raise ValueError("resume=True needs out= (the run directory to continue)")
+
+    ckpt: dict[str, Any] | None = None
+    if resume:
+        assert run_dir is not None
+        meta = _read_run_json(run_dir)
+        stored = load_config(run_dir / "config.toml")
+        if config is not None and config != stored:
+            raise ValueError(f"config differs from the run's stored config: {'; '.join(_config_diff(stored, config))}")
+        config = stored
+        for name, given in (("motion", motion), ("seed", int(seed))):
+            if meta[name] != given:
+                raise ValueError(f"{name}={given!r} differs from the run's {name}={meta[name]!r}")
+        ckpt = _load_checkpoint(run_dir / "checkpoint.pt") if (run_dir / "checkpoint.pt").is_file() else None
+    if config is None:
+        raise ValueError("config must be a LereConfig (None is allowed only with resume=True)")
+    if not isinstance(config, LereConfig):
+        raise ValueError(f"config must be a LereConfig, got {type(config).__name__}")
+    reward_obj = resolve_reward(reward)
+    reward_name = str(getattr(reward_obj, "name", type(reward_obj).__name__))
+    source = getattr(reward_obj, "source", None)
+    if resume and run_dir is not None and (run_dir / "reward.py").is_file() and source is not None:
+        if (run_dir / "reward.py").read_text(encoding="utf-8") != source:
+            raise ValueError(f"the reward code differs from the run's reward.py in {str(run_dir)!r}")
+    mc = config.maddpg
+    total_episodes = int(episodes if episodes is not None else (meta["episodes"] if resume else mc.episodes))
+
+    # ---- seeding: python, numpy (one Generator per object, from SeedSequence), torch -----------------
+    random.seed(seed)
+    torch.manual_seed(seed)
+    if threads is not None:
+        torch.set_num_threads(threads)
+
+    env = UavCellFreeEnv(config.scenario, motion=motion, reward=reward_obj)
+    agent = MADDPG(env.n_agents, env.obs_dim, env.action_dim, mc, device=dev, seed=int(seed))
+    buffer = ReplayBuffer(mc.buffer_size, env.n_agents, env.obs_dim, env.action_dim,
+                          rng=np.random.default_rng(np.random.SeedSequence([int(seed), 2])))
+    test_seeds = tuple(range(mc.eval_seed, mc.eval_seed + mc.eval_episodes)) if eval_seeds is None \
+        else tuple(int(s) for s in eval_seeds)
+    if not test_seeds or any(s < 0 for s in test_seeds):
+        raise ValueError(f"eval_seeds must be a non-empty sequence of non-negative integers, got {eval_seeds!r}")
+
+    history: list[dict[str, Any]] = []
+    evaluations: list[dict[str, Any]] = []
+    start_episode, env_steps = 0, 0
+    if ckpt is not None:
+        _restore(ckpt, agent, buffer)
+        history, evaluations = list(ckpt["history"]), list(ckpt["evaluations"])
+        start_episode, env_steps = int(ckpt["episode"]), int(ckpt["env_steps"])
+
+    run_meta = {"format": RUN_FORMAT, "motion": motion, "seed": int(seed), "episodes": total_episodes,
+                "reward": reward_name, "device": str(dev), "obs_dim": env.obs_dim, "action_dim": env.action_dim,
+                "n_agents": env.n_agents, "n_antennas": config.scenario.radio.n_antennas,
+                "eval_seeds": list(test_seeds), "status": "running", "episodes_done": start_episode}
+    if run_dir is not None:
+        if not resume:
+            _prepare_run_dir(run_dir, force)
+            save_config(config, run_dir / "config.toml")
+            if source is not None:
+                atomic_write_text(run_dir / "reward.py", source)
+        atomic_write_json(run_dir / "run.json", run_meta)
+    tb = _tensorboard(run_dir)
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=total_episodes, initial=start_episode, disable=not progress, unit="ep",
+               desc=f"train {reward_name} ({motion})", dynamic_ncols=True)
+    t_start = time.perf_counter()
+    final_eval: EvalResult | None = None
+    stopped = False
+    try:
+        for episode in range(start_episode, total_episodes):
+            row = _run_episode(env, agent, buffer, episode, seed, env_steps)
+            env_steps += config.scenario.episode_length
+            agent.episode = episode + 1
+            history.append(row)
+            done_all = episode + 1 == total_episodes
+            if (episode + 1) % mc.eval_every == 0 or done_all:
+                result = evaluate(agent.policy(), config.scenario, motion=motion, seeds=test_seeds,
+                                  realizations=config.scenario.radio.realizations, reward=reward_obj,
+                                  keep_records=done_all)
+                evaluations.append({"episode": episode + 1, **_eval_row(result)})
+                if done_all:
+                    final_eval = result
+            if tb is not None:
+                for key, value in row.items():
+                    if key != "episode" and isinstance(value, (int, float)) and math.isfinite(value):
+                        tb.add_scalar(f"train/{key}", value, episode + 1)
+                if evaluations and evaluations[-1]["episode"] == episode + 1:
+                    tb.add_scalar("eval/S_ep", evaluations[-1]["S_ep_mean"], episode + 1)
+                    tb.add_scalar("eval/PER_ep", evaluations[-1]["PER_ep_mean"], episode + 1)
+            stop = bool(callback(row)) if callback is not None else False
+            if run_dir is not None and ((episode + 1) % mc.checkpoint_every == 0 or done_all or stop):
+                _save_checkpoint(run_dir / "checkpoint.pt", _checkpoint_state(
+                    agent, buffer, mc.save_buffer, episode + 1, env_steps, history, evaluations))
+                _write_metrics(run_dir, history, evaluations)
+                plot_learning_curve(history, run_dir / "learning_curve.png", evaluations,
+                                    title=f"{reward_name} ({motion.upper()}), seed {seed}")
+                atomic_write_json(run_dir / "run.json", {**run_meta, "episodes_done": episode + 1})
+            bar.set_postfix(S_ep=f"{row['S_ep']:.2f}", PER_ep=f"{row['PER_ep']:.3f}",
+                            sps=f"{row['steps_per_s']:.0f}", refresh=False)
+            bar.update(1)
+            if stop:
+                stopped = True
+                break
+    finally:
+        bar.close()
+        if tb is not None:
+            tb.close()
+    wall = time.perf_counter() - t_start
+    if run_dir is not None:
+        status = "stopped" if stopped else "complete"
+        atomic_write_json(run_dir / "run.json", {**run_meta, "status": status, "episodes_done": len(history),
+                                                 "env_steps": env_steps})
+        if final_eval is not None and final_eval.records is not None:
+            for rec, s in zip(final_eval.records, final_eval.seeds):
+                rec.save(run_dir / "final_eval" / f"seed_{s}.npz")
+    return TrainResult(agent=agent, history=history, evaluations=evaluations, run_dir=run_dir, config=config,
+                       motion=motion, reward_name=reward_name, seed=int(seed), env_steps=env_steps,
+                       wall_time=wall, final_eval=final_eval, stopped_early=stopped, metadata=run_meta)
+
+
+def _eval_row(result: EvalResult) -> dict[str, Any]:
+    """A periodic evaluation: the metric summaries plus the reward terms averaged over the test episodes."""
+    summary = result.summary()
+    row = {k: summary[k] for k in ("S_ep_mean", "S_ep_ci95", "PER_ep_mean", "PER_ep_ci95", "return_mean")}
+    keys = [k for k in result.terms[0] if k not in ("return",)]
+    row.update({k: float(np.mean([t[k] for t in result.terms])) for k in keys})
+    return row
+
+
+def _run_episode(env: UavCellFreeEnv, agent: MADDPG, buffer: ReplayBuffer, episode: int, seed: int,
+                 env_steps: int) -> dict[str, Any]:
+    """One exploration episode with its updates; returns the episode's history row."""
+    mc = agent.config
+    t0 = time.perf_counter()
+    obs = env.reset_arrays(seed=_episode_seed(seed, episode))
+    acc = EpisodeTermStats(env.n_agents)
+    losses: dict[str, list[float]] = {}
+    done = False
+    step = env_steps
+    while not done:
+        if step < mc.warmup_steps:
+            actions = agent.noise.uniform((env.n_agents, env.action_dim))
+        else:
+            actions = agent.act(obs, explore=True)
+        next_obs, rewards, done, info = env.step_arrays(actions)
+        # Episodes end only by the time limit T (truncation): the transition bootstraps.
+        buffer.add(obs, actions, rewards, next_obs)
+        acc.add(rewards, info["reward_terms"])
+        step += 1
+        if step >= mc.warmup_steps and len(buffer) >= mc.batch_size and step % mc.update_every == 0:
+            for _ in range(mc.updates_per_round):
+                for key, value in agent.update(buffer.sample(mc.batch_size)).items():
+                    losses.setdefault(key, []).append(value)
+        obs = next_obs
+    elapsed = time.perf_counter() - t0
+    metrics = env.episode_metrics()
+    row: dict[str, Any] = {"episode": episode + 1, "S_ep": metrics["S_ep"], "PER_ep": metrics["PER_ep"],
+                           **acc.summary(), "steps_per_s": (step - env_steps) / elapsed,
+                           "noise_std": agent.noise.std(episode),
+                           "updates": agent.updates}
+    for key in ("critic_loss", "actor_loss", "q_mean", "critic_grad_norm", "actor_grad_norm"):
+        row[key] = float(np.mean(losses[key])) if key in losses else None
+    return row
+
+
+# ----------------------------------------------------------------------------------------------
+# loading
+# ----------------------------------------------------------------------------------------------
+def load_run(run_dir: str | Path, device: str = "cpu") -> tuple[LereConfig, MADDPG, dict[str, Any]]:
+    """The stored config, the trained learner (from ``checkpoint.pt``) and ``run.json`` of a run."""
+    run_dir = Path(run_dir)
+    meta = _read_run_json(run_dir)
+    config = load_config(run_dir / "config.toml")
+    ckpt = _load_checkpoint(run_dir / "checkpoint.pt")
+    dims = ckpt["agent"].get("dims", {})
+    sc = config.scenario
+    from lere.env.observation import observation_dim
+
+    expected = {"n_agents": sc.n_uavs, "obs_dim": observation_dim(sc), "action_dim": 3 + sc.n_ues}
+    if dims != expected:
+        raise ValueError(f"checkpoint in {str(run_dir)!r} was trained for {dims}, but its config.toml describes "
+                         f"{expected} (M={sc.n_uavs}, K={sc.n_ues})")
+    agent = MADDPG(dims["n_agents"], dims["obs_dim"], dims["action_dim"], config.maddpg,
+                   device=_check_device(device), seed=int(ckpt["agent"].get("seed", 0)))
+    agent.load_state_dict(ckpt["agent"])
+    return config, agent, {**meta, "episodes_trained": int(ckpt["episode"]), "env_steps": int(ckpt["env_steps"])}
