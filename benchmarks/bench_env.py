@@ -58,49 +58,46 @@ def main(argv: list[str] | None = None) -> int:
     env.step_arrays(rng.uniform(-1, 1, (env.n_agents, env.action_dim)))
     print(f"first slot (JIT compile or numba cache load included): {time.perf_counter() - t0:.2f} s")
 
+    # Each iteration times one env step, then its parts on the same inputs, so that load changes on a
+    # shared machine hit the total and the parts alike; medians over the iterations.
     n_steps = 60 if args.quick else 400
     env.reset_arrays(seed=1)
-    times = []
-    for _ in range(n_steps):
-        a = rng.uniform(-1, 1, (env.n_agents, env.action_dim))
-        t0 = time.perf_counter()
-        _, _, done, info = env.step_arrays(a)
-        times.append(time.perf_counter() - t0)
-        if done:
-            env.reset_arrays()
-    total = float(np.median(times))
-
-    # The parts, on the state and actions of a mid-episode slot.
-    reps = 30 if args.quick else 200
-    state = env.flight_state
-    a = rng.uniform(-1, 1, (env.n_agents, env.action_dim))
-    q_tgt = map_position(a[:, :3], state.position, cfg)
-    rho = map_power(a[:, 3:], cfg)
     low, high = np.array(cfg.region_low), np.array(cfg.region_high)
-    flight_rng = np.random.default_rng(2)
-    radio_rng = np.random.default_rng(3)
-    t_flight = _median_time(lambda: execute_fm(state, q_tgt, cfg.flight, rng=flight_rng, bounds=(low, high)), reps)
-    t_flight_ref = _median_time(
-        lambda: execute_fm_reference(state, q_tgt, cfg.flight, rng=flight_rng, bounds=(low, high)),
-        3 if args.quick else 10)
-    q_act = execute_fm(state, q_tgt, cfg.flight, rng=flight_rng)[0].position
-
-    def radio():
-        stats = channel_statistics(q_act, env.ue_positions, cfg.radio, env.realizations, radio_rng,
+    part_rng = np.random.default_rng(2)
+    rows = []
+    for _ in range(n_steps):
+        if env.t >= cfg.episode_length:
+            env.reset_arrays()
+        a = rng.uniform(-1, 1, (env.n_agents, env.action_dim))
+        state = env.flight_state
+        t0 = time.perf_counter()
+        _, _, _, info = env.step_arrays(a)
+        t1 = time.perf_counter()
+        q_tgt = map_position(a[:, :3], state.position, cfg)
+        rho = map_power(a[:, 3:], cfg)
+        t2 = time.perf_counter()
+        after, _ = execute_fm(state, q_tgt, cfg.flight, rng=part_rng, bounds=(low, high))
+        t3 = time.perf_counter()
+        stats = channel_statistics(after.position, env.ue_positions, cfg.radio, env.realizations, part_rng,
                                    area=tuple(cfg.area_size))
-        return stats, downlink_terms(stats, rho)
-
-    t_radio = _median_time(radio, reps)
-    stats, terms = radio()
-    t_obs = _median_time(lambda: build_observations(cfg, state.x, rho, env.ue_positions, stats.beta,
-                                                    terms.total_interference, terms.se, cfg.radio.noise_power), reps)
-    record = info["record"]
-    t_reward = _median_time(lambda: reward.evaluate(record), reps)
-    overhead = total - (t_flight + t_radio + t_obs + t_reward)
+        terms = downlink_terms(stats, rho)
+        t4 = time.perf_counter()
+        build_observations(cfg, after.x, rho, env.ue_positions, stats.beta, terms.total_interference, terms.se,
+                           cfg.radio.noise_power)
+        t5 = time.perf_counter()
+        reward.evaluate(info["record"])
+        t6 = time.perf_counter()
+        rows.append((t1 - t0, t3 - t2, t4 - t3, t5 - t4, t6 - t5))
+    rows = np.array(rows)
+    total, t_flight, t_radio, t_obs, t_reward = np.median(rows, axis=0)
+    overhead = float(np.median(rows[:, 0] - rows[:, 1:].sum(axis=1)))
+    t_flight_ref = _median_time(
+        lambda: execute_fm_reference(state, q_tgt, cfg.flight, rng=part_rng, bounds=(low, high)),
+        3 if args.quick else 10)
     reference = total - t_flight + t_flight_ref
 
     print(f"\none FM slot, M={cfg.n_uavs}, K={cfg.n_ues}, N={cfg.radio.n_antennas}, R={env.realizations}, "
-          f"N_f={cfg.flight.n_steps} (median of {n_steps} steps)")
+          f"N_f={cfg.flight.n_steps} (medians of {n_steps} steps)")
     print(f"  {'part':<34}{'ms':>9}{'share':>8}")
     for name, t in (("flight (execute_fm, compiled)", t_flight), ("radio (statistics + DL terms)", t_radio),
                     ("observation", t_obs), (f"reward ({getattr(reward, 'name', '?')})", t_reward),
