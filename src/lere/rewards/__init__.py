@@ -13,6 +13,7 @@ shaping constants, :mod:`lere.rewards.screening` for the screening rules.
 from lere.rewards.components import (
     BARRIER_FRACTION,
     BOUNDARY_MARGIN,
+    EPS_CHI,
     EPS_SHARE,
     ETA_F,
     ETA_THETA,
@@ -30,6 +31,6 @@ __all__ = [
     "HybridReward", "RewardBreakdown", "EpisodeScores", "RewardEvaluationError", "RewardRejected", "STAGES",
     "RewardContext", "ComponentLibrary", "COMPONENT_NAMES", "load_reward", "default_check_records",
     "DEFAULT_TIMEOUT_S", "DEFAULT_MEMORY_MB", "NAMED_REWARDS", "REWARD_ALIASES", "get_reward",
-    "synthetic_records", "ETA_F", "ETA_V", "ETA_THETA", "EPS_SHARE", "BOUNDARY_MARGIN", "BARRIER_FRACTION",
-    "POSITION_ERROR_SCALE",
+    "synthetic_records", "ETA_F", "ETA_V", "ETA_THETA", "EPS_CHI", "EPS_SHARE", "BOUNDARY_MARGIN",
+    "BARRIER_FRACTION", "POSITION_ERROR_SCALE",
 ]

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 __all__ = [
-    "ETA_F", "ETA_V", "ETA_THETA", "EPS_SHARE", "BOUNDARY_MARGIN", "BARRIER_FRACTION",
+    "ETA_F", "ETA_V", "ETA_THETA", "EPS_CHI", "EPS_SHARE", "BOUNDARY_MARGIN", "BARRIER_FRACTION",
     "POSITION_ERROR_SCALE",
     "se_mean", "interference_penalty", "effective_interference_penalty", "effective_interference_mean",
     "beta_bar", "channel_gain_incentive", "chi", "local_se_share", "exec_se_share",
@@ -42,8 +42,10 @@ ETA_V: float = 1.0
 """eta_v: speed coupling in P^C-F"""
 ETA_THETA: float = 0.5
 """eta_theta: velocity-alignment coupling in P^C-F"""
+EPS_CHI: float = 1e-12
+"""epsilon of chi_mk, in units of sigma^2 (received powers below 1e-12 sigma^2 are nothing)"""
 EPS_SHARE: float = 1e-9
-"""epsilon of chi_mk (in units of sigma^2) and of B^L-SE (in bit/s/Hz)"""
+"""epsilon of B^L-SE [bit/s/Hz]"""
 BOUNDARY_MARGIN: float = 1.0
 """[m] the hard boundary penalty fires within this distance of a face of Q (or outside Q)"""
 BARRIER_FRACTION: float = 0.05
@@ -85,7 +87,7 @@ def channel_gain_incentive(rec: Any) -> float:
     return math.log10(1.0 + beta_bar(rec) / rec.noise_power)
 
 
-def chi(rec: Any, eps: float = EPS_SHARE) -> np.ndarray:
+def chi(rec: Any, eps: float = EPS_CHI) -> np.ndarray:
     """chi_mk = p_mk beta_mk / (sum_i p_ik beta_ik + eps): UAV m's share of UE k's received power, (M,K).
 
     The products are taken in units of sigma^2 so that eps is a relative guard, not a distortion.
@@ -96,7 +98,7 @@ def chi(rec: Any, eps: float = EPS_SHARE) -> np.ndarray:
 
 def local_se_share(rec: Any, chi_mk: np.ndarray | None = None, eps: float = EPS_SHARE) -> np.ndarray:
     """B^L-SE_m = sum_k chi_mk S_k / (sum_k S_k + eps): UAV m's share of the sum SE, (M,), sums to <= 1."""
-    c = chi(rec, eps) if chi_mk is None else chi_mk
+    c = chi(rec) if chi_mk is None else chi_mk
     se = np.asarray(rec.se)
     return c @ se / (se.sum() + eps)
 

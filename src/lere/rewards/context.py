@@ -9,7 +9,6 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -20,6 +19,22 @@ from lere.rewards import components as _c
 __all__ = ["RewardContext", "ComponentLibrary", "COMPONENT_NAMES"]
 
 _SCALAR_FIELDS = ("noise_power", "d_min", "max_speed", "se_mean")
+
+
+class _cached:
+    """A lock-free cached attribute (functools.cached_property takes a lock per access on Python 3.11)."""
+
+    def __init__(self, fn: Any) -> None:
+        self.fn = fn
+        self.name = fn.__name__
+        self.__doc__ = fn.__doc__
+
+    def __get__(self, obj: Any, owner: type | None = None) -> Any:
+        if obj is None:
+            return self
+        value = self.fn(obj)
+        obj.__dict__[self.name] = value
+        return value
 
 
 def _frozen(value: np.ndarray) -> np.ndarray:
@@ -36,89 +51,89 @@ class ComponentLibrary:
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError("ctx.c is read-only")
 
-    @cached_property
+    @_cached
     def se_mean(self) -> float:
         """S^dl: mean downlink SE over the UEs [bit/s/Hz] (global)."""
         return _c.se_mean(self._ctx)
 
-    @cached_property
+    @_cached
     def interference_penalty(self) -> float:
         """P^interf = mean_k log10(1 + I_k / sigma^2) (global)."""
         return _c.interference_penalty(self._ctx)
 
-    @cached_property
+    @_cached
     def effective_interference_penalty(self) -> float:
         """I^dl penalty = mean_k log10(1 + I_k^dl / sigma^2), all non-noise SINR-denominator terms (global)."""
         return _c.effective_interference_penalty(self._ctx)
 
-    @cached_property
+    @_cached
     def effective_interference_mean(self) -> float:
         """I^dl (bar) = mean_k I_k^dl, raw [W] (global; ~1e-12, normalise before use)."""
         return _c.effective_interference_mean(self._ctx)
 
-    @cached_property
+    @_cached
     def beta_bar(self) -> float:
         """beta (bar) = mean_{m,k} beta_mk, raw linear gain (global; ~1e-9, normalise before use)."""
         return _c.beta_bar(self._ctx)
 
-    @cached_property
+    @_cached
     def channel_gain_incentive(self) -> float:
         """log10(1 + beta_bar / sigma^2): the EUREKA channel-gain incentive (global)."""
         return _c.channel_gain_incentive(self._ctx)
 
-    @cached_property
+    @_cached
     def chi(self) -> np.ndarray:
         """chi_mk: UAV m's share of UE k's received power p_mk beta_mk, (M,K), columns sum to ~1."""
         return _frozen(_c.chi(self._ctx))
 
-    @cached_property
+    @_cached
     def local_se_share(self) -> np.ndarray:
         """B^L-SE_m = sum_k chi_mk S_k / (sum_k S_k + eps), (M,) (local)."""
         return _frozen(_c.local_se_share(self._ctx, self.chi))
 
-    @cached_property
+    @_cached
     def per_penalty(self) -> np.ndarray:
         """P^F_m = PER_m, (M,) (local)."""
         return self._ctx.per
 
-    @cached_property
+    @_cached
     def coupled_flight_penalty(self) -> np.ndarray:
         """P^C-F_m = PER_m (1 + eta_v ||v_m|| / v_max + eta_theta (1 - cos theta_v,m)), (M,) (local)."""
         return _frozen(_c.coupled_flight_penalty(self._ctx))
 
-    @cached_property
+    @_cached
     def exec_se_share(self) -> np.ndarray:
         """B^exec-SE_m = B^L-SE_m exp(-eta_F P^C-F_m), (M,) (local)."""
         return _frozen(_c.exec_se_share(self._ctx, self.local_se_share, self.coupled_flight_penalty))
 
-    @cached_property
+    @_cached
     def boundary_penalty(self) -> np.ndarray:
         """P^bou_m (hard): 1 when q_act,m is outside Q or within 1 m of a face, else 0, (M,) (local)."""
         return _frozen(_c.boundary_penalty(self._ctx))
 
-    @cached_property
+    @_cached
     def barrier_penalty(self) -> np.ndarray:
         """P^bar_m: quadratic barrier over the outer 5 % of each axis of Q (1 on a face), (M,) (local)."""
         return _frozen(_c.barrier_penalty(self._ctx))
 
-    @cached_property
+    @_cached
     def collision_penalty(self) -> np.ndarray:
         """P^c_m: sum over neighbours closer than d_min of (2 - d/d_min), (M,) (local)."""
         return _frozen(_c.collision_penalty(self._ctx))
 
-    @cached_property
+    @_cached
     def collision_indicator(self) -> np.ndarray:
         """P^col,H_m (Human): 1 when UAV m is closer than d_min to another UAV, (M,) (local)."""
         return _frozen(_c.collision_indicator(self._ctx))
 
-    @cached_property
+    @_cached
     def position_error_penalty(self) -> np.ndarray:
         """Human's ||q_act,m - q_tgt,m|| / 10 m, (M,) (local)."""
         return _frozen(_c.position_error_penalty(self._ctx))
 
 
 COMPONENT_NAMES: tuple[str, ...] = tuple(
-    name for name, value in vars(ComponentLibrary).items() if isinstance(value, cached_property))
+    name for name, value in vars(ComponentLibrary).items() if isinstance(value, _cached))
 """every name available as ``ctx.c.<name>``"""
 
 

@@ -7,7 +7,6 @@ each term separately.
 
 from __future__ import annotations
 
-import math
 import traceback
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -108,11 +107,20 @@ class HybridReward:
     def __repr__(self) -> str:
         return f"HybridReward({self._name!r}, global={dict(self._wg)}, local={dict(self._wl)})"
 
-    def _terms(self, ctx: RewardContext) -> tuple[dict[str, float], dict[str, np.ndarray]]:
+    def _scores(self, ctx: RewardContext) -> tuple[np.ndarray, dict[str, float], dict[str, np.ndarray]]:
+        """(total (M,), global terms, local terms) of one step; RewardEvaluationError on bad code or values."""
         try:
-            g = self._global_fn(ctx)
-            loc = self._local_fn(ctx)
-            return check_terms(g, loc, self._weights, ctx.M)
+            g, loc = check_terms(self._global_fn(ctx), self._local_fn(ctx), self._weights, ctx.M, finite=False)
+            # Eq. (hybrid template): r_m = sum_i wg_i G_i + sum_j wl_j L_jm
+            shared = 0.0
+            for k, w in self._wg:
+                shared += w * g[k]
+            total = np.full(ctx.M, shared)
+            for k, w in self._wl:
+                total += w * loc[k]
+            if not np.isfinite(total).all():
+                check_terms(g, loc, self._weights, ctx.M)  # names the non-finite component
+                raise RewardRejected("output", f"the weighted total overflows: {total.tolist()}")
         except RewardRejected as exc:
             raise RewardEvaluationError(f"reward {self._name!r} at slot t={ctx.t}: {exc.reason}") from None
         except Exception as exc:  # generated code may fail on a record screening never showed it
@@ -120,19 +128,11 @@ class HybridReward:
             where = f" (line {frames[-1].lineno})" if frames else ""
             raise RewardEvaluationError(f"reward {self._name!r} at slot t={ctx.t}{where}: "
                                         f"{type(exc).__name__}: {exc}") from exc
-
-    def _combine(self, g: Mapping[str, float], loc: Mapping[str, np.ndarray], n_uavs: int) -> np.ndarray:
-        shared = math.fsum(w * g[k] for k, w in self._wg)  # Eq. hybrid template, global part
-        total = np.full(n_uavs, shared)
-        for k, w in self._wl:
-            total += w * loc[k]
-        return total
+        return total, g, loc
 
     def evaluate(self, record: StepRecord) -> RewardBreakdown:
         """Score one step: r_m for every UAV and each component (raises RewardEvaluationError on bad values)."""
-        ctx = RewardContext.from_record(record)
-        g, loc = self._terms(ctx)
-        total = self._combine(g, loc, ctx.M)
+        total, g, loc = self._scores(RewardContext.from_record(record))
         total.setflags(write=False)
         return RewardBreakdown(total=total, global_terms=g, local_terms=loc, weights=self._weights)
 
@@ -146,9 +146,7 @@ class HybridReward:
         gl = {k: np.empty(n_slots) for k, _ in self._wg}
         lo = {k: np.empty((n_slots, n_uavs)) for k, _ in self._wl}
         for t in range(n_slots):
-            ctx = RewardContext.from_episode_arrays(episode.arrays, t)
-            g, loc = self._terms(ctx)
-            rewards[t] = self._combine(g, loc, n_uavs)
+            rewards[t], g, loc = self._scores(RewardContext.from_episode_arrays(episode.arrays, t))
             for k in gl:
                 gl[k][t] = g[k]
             for k in lo:

@@ -269,15 +269,17 @@ def _as_float(value: Any) -> float | None:
 
 
 def check_terms(global_out: Any, local_out: Any, weights: Mapping[str, Mapping[str, float]],
-                n_uavs: int) -> tuple[dict[str, float], dict[str, np.ndarray]]:
-    """Validate the outputs of ``global_terms``/``local_terms`` against the weights; return clean copies.
+                n_uavs: int, finite: bool = True) -> tuple[dict[str, float], dict[str, np.ndarray]]:
+    """Validate the outputs of ``global_terms``/``local_terms`` against the weights; return clean values.
 
-    Raises :class:`RewardRejected` (stage ``output``) naming the offending key.
+    Raises :class:`RewardRejected` (stage ``output``) naming the offending key. With ``finite=False`` the
+    finiteness checks are left to the caller (the hybrid reward checks the weighted total once, which is
+    non-finite whenever a component is, and only then calls back here to name the component).
     """
     wg, wl = weights["global"], weights["local"]
-    if not isinstance(global_out, dict):
+    if type(global_out) is not dict:
         raise RewardRejected("output", f"global_terms(ctx) must return a dict, got {type(global_out).__name__}")
-    if not isinstance(local_out, dict):
+    if type(local_out) is not dict:
         raise RewardRejected("output", f"local_terms(ctx) must return a dict, got {type(local_out).__name__}")
     for fname, out, declared, part in (("global_terms", global_out, wg, "global"),
                                        ("local_terms", local_out, wl, "local")):
@@ -288,27 +290,35 @@ def check_terms(global_out: Any, local_out: Any, weights: Mapping[str, Mapping[s
                                            f"undeclared [{', '.join(extra)}]")
     g: dict[str, float] = {}
     for name, value in global_out.items():
-        f = _as_float(value)
+        f = float(value) if type(value) is float or type(value) is np.float64 else _as_float(value)
         if f is None:
             raise RewardRejected("output", f"global term '{name}' must be a real number, got "
                                            f"{type(value).__name__}")
-        if not math.isfinite(f):
+        if finite and not math.isfinite(f):
             raise RewardRejected("output", f"global term '{name}' is not finite ({f})")
         g[name] = f
     loc: dict[str, np.ndarray] = {}
     for name, value in local_out.items():
-        if not isinstance(value, (np.ndarray, list, tuple)):
-            raise RewardRejected("output", f"local term '{name}' must be an array of shape ({n_uavs},), got "
-                                           f"{type(value).__name__}")
-        if isinstance(value, np.ndarray) and value.dtype.kind not in "iuf":
-            raise RewardRejected("output", f"local term '{name}' has dtype {value.dtype}, expected real numbers")
-        try:
-            arr = np.asarray(value, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise RewardRejected("output", f"local term '{name}' is not a numeric array") from None
-        if arr.shape != (n_uavs,):
-            raise RewardRejected("output", f"local term '{name}' has shape {arr.shape}, expected ({n_uavs},)")
-        if not np.all(np.isfinite(arr)):
+        if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n_uavs,):
+            arr = value  # the common case, nothing to convert
+        else:
+            arr = _as_local(name, value, n_uavs)
+        if finite and not np.isfinite(arr).all():
             raise RewardRejected("output", f"local term '{name}' has non-finite entries {arr.tolist()}")
         loc[name] = arr
     return g, loc
+
+
+def _as_local(name: str, value: Any, n_uavs: int) -> np.ndarray:
+    if not isinstance(value, (np.ndarray, list, tuple)):
+        raise RewardRejected("output", f"local term '{name}' must be an array of shape ({n_uavs},), got "
+                                       f"{type(value).__name__}")
+    if isinstance(value, np.ndarray) and value.dtype.kind not in "iuf":
+        raise RewardRejected("output", f"local term '{name}' has dtype {value.dtype}, expected real numbers")
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise RewardRejected("output", f"local term '{name}' is not a numeric array") from None
+    if arr.shape != (n_uavs,):
+        raise RewardRejected("output", f"local term '{name}' has shape {arr.shape}, expected ({n_uavs},)")
+    return arr

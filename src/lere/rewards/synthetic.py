@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from lere.config import ScenarioConfig
+from lere.config import RadioParams, ScenarioConfig
 from lere.env.record import StepRecord
 
 __all__ = ["synthetic_records"]
@@ -30,12 +30,13 @@ def _unit_rows(x: np.ndarray) -> np.ndarray:
 def synthetic_records(n: int, n_uavs: int = 4, n_ues: int = 10, seed: int = 0) -> list[StepRecord]:
     """``n`` consistent :class:`StepRecord` s for (M, K) = (``n_uavs``, ``n_ues``), seeded, one episode.
 
-    Uses the default :class:`~lere.config.ScenarioConfig` (region, d_min, radio constants).
+    Uses the default :class:`~lere.config.ScenarioConfig` (region, d_min, radio constants; tau_p capped at K).
     """
     for name, value, lo in (("n", n, 1), ("n_uavs", n_uavs, 2), ("n_ues", n_ues, 1)):
         if isinstance(value, bool) or not isinstance(value, int) or value < lo:
             raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
-    cfg = ScenarioConfig(n_uavs=n_uavs, n_ues=n_ues)
+    # tau_p <= K: fewer pilots for tiny UE counts
+    cfg = ScenarioConfig(n_uavs=n_uavs, n_ues=n_ues, radio=RadioParams(n_pilots=min(RadioParams().n_pilots, n_ues)))
     radio = cfg.radio
     rng = np.random.default_rng(seed)
     low = np.array(cfg.region_low)
