@@ -1,0 +1,36 @@
+"""Reproduce the flight-execution-error study of Section IV (the data of Fig. 4 (a)-(c)).
+
+Writes CSV tables, PNG plots, summary.json and summary.txt (which says, for each trend the paper
+states, whether this flight model shows it) to --out. Flight parameters come from the config's
+[scenario.flight]; the study runs with the disturbances off. Examples::
+
+    lere flight-errors --preset quick --out flight-errors-quick      # < 1 min
+    lere flight-errors --preset paper --config my.toml --out fe-paper --seed 3
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from lere.cli import add_common_arguments
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_common_arguments(parser)
+    parser.add_argument("--preset", default="quick", choices=("smoke", "quick", "paper"),
+                        help="study size: smoke (seconds, CI), quick (< 1 min), paper (many directions per point)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from lere.config import load_config
+    from lere.experiments.flight_errors import run_flight_error_study
+
+    out = Path(args.out or f"flight-errors-{args.preset}")
+    params = load_config(args.config).scenario.flight
+    run_flight_error_study(params, args.preset, out, seed=args.seed, progress=not args.no_progress)
+    print((out / "summary.txt").read_text(encoding="utf-8"), end="")
+    print(f"files: {out}")
+    return 0
