@@ -288,6 +288,22 @@ def test_bad_reset_options(options, match):
         make_env().reset_arrays(seed=0, options=options)
 
 
+def test_failed_reset_changes_nothing():
+    env = make_env("im")
+    env.reset_arrays(seed=0)
+    env.step_arrays(np.zeros((env.n_agents, env.action_dim)))
+    before = (env.episode_seed, env.ue_positions.copy(), env.uav_positions.copy(), env.t)
+    with pytest.raises(ValueError, match="uav_positions"):
+        env.reset_arrays(seed=1, options={"uav_positions": np.full((4, 3), -5.0)})
+    with pytest.raises(ValueError, match="seed"):
+        env.reset_arrays(seed=-3)
+    assert env.episode_seed == before[0] and env.t == before[3]
+    np.testing.assert_array_equal(env.ue_positions, before[1])
+    np.testing.assert_array_equal(env.uav_positions, before[2])
+    env.step_arrays(np.zeros((env.n_agents, env.action_dim)))  # the episode goes on
+    assert env.t == 2
+
+
 def test_unknown_reset_option_warns():
     with pytest.warns(UserWarning, match="speed"):
         make_env().reset_arrays(seed=0, options={"speed": 1})

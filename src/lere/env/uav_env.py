@@ -124,7 +124,6 @@ class UavCellFreeEnv(ParallelEnv):
 
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
         obs = self.reset_arrays(seed=seed, options=options)
-        self.agents = list(self.possible_agents)
         return ({a: obs[i] for i, a in enumerate(self.agents)}, {a: {} for a in self.agents})
 
     def step(self, actions: dict) -> tuple[dict, dict, dict, dict, dict]:
@@ -141,8 +140,8 @@ class UavCellFreeEnv(ParallelEnv):
         stacked = np.empty((self.n_agents, self.action_dim))
         for i, agent in enumerate(self.possible_agents):
             stacked[i] = self._check_agent_action(agent, actions[agent])
-        obs, rewards, done, info = self.step_arrays(stacked)
         agents = list(self.agents)
+        obs, rewards, done, info = self.step_arrays(stacked)
         observations = {a: obs[i] for i, a in enumerate(agents)}
         reward_d = {a: float(rewards[i]) for i, a in enumerate(agents)}
         terminations = {a: False for a in agents}
@@ -150,8 +149,6 @@ class UavCellFreeEnv(ParallelEnv):
         infos = {a: {"record": info["record"], "reward_terms": info["reward_terms"], "S_dl": info["S_dl"],
                      "per": float(info["per"][i]), "position_error": float(info["position_error"][i])}
                  for i, a in enumerate(agents)}
-        if done:
-            self.agents = []
         return observations, reward_d, terminations, truncations, infos
 
     def state(self) -> np.ndarray:
@@ -171,15 +168,13 @@ class UavCellFreeEnv(ParallelEnv):
     # array API (trainers)
     # ------------------------------------------------------------------------------------------
     def reset_arrays(self, seed: int | None = None, options: dict | None = None) -> np.ndarray:
-        """Start an episode; returns the observations (M, O) float32. See the class docstring for options."""
-        options = {} if options is None else options
-        if not isinstance(options, dict):
-            raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
-        unknown = sorted(set(options) - set(_OPTION_KEYS), key=str)
-        if unknown:
-            # A warning, not an error: PettingZoo's API test passes foreign options and expects them ignored.
-            warnings.warn(f"reset options {unknown} are ignored; UavCellFreeEnv understands {list(_OPTION_KEYS)}",
-                          stacklevel=2)
+        """Start an episode; returns the observations (M, O) float32.
+
+        ``seed`` rebuilds the env's seed sequence (None: the next episode of the current one).
+        ``options`` may fix ``ue_positions`` (K,2) inside the area, ``uav_positions`` (M,3) inside Q
+        and ``uav_velocities`` (M,3); anything not given is drawn. Other keys are ignored with a warning.
+        """
+        fixed = self._parse_options(options)
         if seed is not None:
             if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
                 raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
@@ -191,27 +186,22 @@ class UavCellFreeEnv(ParallelEnv):
         ue_seq, init_seq, flight_seq, radio_seq = episode.spawn(4)
         self._flight_rng = np.random.default_rng(flight_seq)
         self._radio_rng = np.random.default_rng(radio_seq)
-
-        m, k = self.config.n_uavs, self.config.n_ues
         ue_rng = np.random.default_rng(ue_seq)
         init_rng = np.random.default_rng(init_seq)
-        area = np.asarray(self.config.area_size, dtype=np.float64)
-        if "ue_positions" in options:
-            ue_xy = self._check_option("ue_positions", options["ue_positions"], (k, 2))
-            if np.any(ue_xy < 0.0) or np.any(ue_xy > area):
-                raise ValueError(f"options['ue_positions'] must lie in the area [0, {area.tolist()}]")
-        else:
-            ue_xy = ue_rng.uniform(0.0, area, size=(k, 2))
+
+        m, k = self.config.n_uavs, self.config.n_ues
+        ue_xy = fixed.get("ue_positions")
+        if ue_xy is None:
+            ue_xy = ue_rng.uniform(0.0, self.config.area_size, size=(k, 2))
         self.ue_positions = np.column_stack([ue_xy, np.full(k, self._ue_z)])
         self.ue_positions.setflags(write=False)
 
-        q0 = self._initial_positions(init_rng, options)
+        q0 = fixed["uav_positions"] if "uav_positions" in fixed else self._draw_positions(init_rng)
         speed = init_rng.uniform(0.0, self.config.max_initial_speed, size=m)
         heading = init_rng.uniform(-np.pi, np.pi, size=m)
         yaw = init_rng.uniform(-np.pi, np.pi, size=m)
-        if "uav_velocities" in options:
-            v0 = self._check_option("uav_velocities", options["uav_velocities"], (m, 3))
-        else:
+        v0 = fixed.get("uav_velocities")
+        if v0 is None:
             v0 = np.column_stack([speed * np.cos(heading), speed * np.sin(heading), np.zeros(m)])
         x = np.zeros((m, 12))
         x[:, 0:3] = q0
@@ -232,6 +222,7 @@ class UavCellFreeEnv(ParallelEnv):
         self._se_history = []
         self._per_sum = 0.0
         self._per_count = 0
+        self.agents = list(self.possible_agents)
         return self._obs.copy()
 
     def step_arrays(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict]:
@@ -273,6 +264,8 @@ class UavCellFreeEnv(ParallelEnv):
         if self.keep_records:
             self._steps.append(record)
         done = self._t >= cfg.episode_length
+        if done:
+            self.agents = []
         info = {"record": record, "reward_terms": breakdown, "S_dl": record.se_mean,
                 "per": record.per, "position_error": record.position_error}
         return self._obs.copy(), rewards.copy(), done, info
@@ -358,14 +351,37 @@ class UavCellFreeEnv(ParallelEnv):
             region_low=self._low, region_high=self._high, d_min=cfg.min_separation,
             max_speed=cfg.flight.max_speed_xy, se_mean=float(np.mean(terms.se)))
 
-    def _initial_positions(self, rng: np.random.Generator, options: dict) -> np.ndarray:
-        m = self.config.n_uavs
+    def _parse_options(self, options: dict | None) -> dict[str, np.ndarray]:
+        """The validated reset options (nothing of the env is changed before they pass)."""
+        options = {} if options is None else options
+        if not isinstance(options, dict):
+            raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
+        unknown = sorted(set(options) - set(_OPTION_KEYS), key=str)
+        if unknown:
+            # A warning, not an error: PettingZoo's API test passes foreign options and expects them ignored.
+            warnings.warn(f"reset options {unknown} are ignored; UavCellFreeEnv understands {list(_OPTION_KEYS)}",
+                          stacklevel=3)
+        m, k = self.config.n_uavs, self.config.n_ues
+        fixed: dict[str, np.ndarray] = {}
+        if "ue_positions" in options:
+            ue_xy = self._check_option("ue_positions", options["ue_positions"], (k, 2))
+            area = np.asarray(self.config.area_size, dtype=np.float64)
+            if np.any(ue_xy < 0.0) or np.any(ue_xy > area):
+                raise ValueError(f"options['ue_positions'] must lie in the area [0, {area.tolist()}]")
+            fixed["ue_positions"] = ue_xy
         if "uav_positions" in options:
             q0 = self._check_option("uav_positions", options["uav_positions"], (m, 3))
             if np.any(q0 < self._low) or np.any(q0 > self._high):
                 raise ValueError(f"options['uav_positions'] must lie in Q = [{self._low.tolist()}, "
                                  f"{self._high.tolist()}]")
-            return q0
+            fixed["uav_positions"] = q0
+        if "uav_velocities" in options:
+            fixed["uav_velocities"] = self._check_option("uav_velocities", options["uav_velocities"], (m, 3))
+        return fixed
+
+    def _draw_positions(self, rng: np.random.Generator) -> np.ndarray:
+        """Uniform positions in Q, redrawn until every pair is at least d_min apart."""
+        m = self.config.n_uavs
         d_min = self.config.min_separation
         for _ in range(_PLACEMENT_TRIES):
             q0 = rng.uniform(self._low, self._high, size=(m, 3))
