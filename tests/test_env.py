@@ -328,6 +328,10 @@ def test_observation_blocks_match_the_state():
         q = x[:, 0:3]
         np.testing.assert_allclose(obs[:, blocks["position"]], (q - low) / (high - low), rtol=1e-6, atol=1e-7)
         np.testing.assert_allclose(obs[:, blocks["velocity"]], x[:, 3:6] / cfg.flight.max_speed_xy, atol=1e-6)
+        att = obs[:, blocks["attitude"]] * np.pi
+        np.testing.assert_allclose(np.cos(att), np.cos(x[:, 6:9]), atol=1e-6)
+        np.testing.assert_allclose(np.sin(att), np.sin(x[:, 6:9]), atol=1e-6)
+        assert np.all(np.abs(att) <= np.pi + 1e-6)
         np.testing.assert_allclose(obs[:, blocks["last_rho"]], cfg.n_ues * rho, rtol=1e-6)
         gain = obs[:, blocks["ue_gain"]]
         np.testing.assert_allclose(gain, (10 * np.log10(env.beta) + 100) / 20, rtol=1e-5, atol=1e-6)

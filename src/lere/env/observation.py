@@ -10,7 +10,8 @@ block               size     content (normalisation)
                              (negative = outside Q)
 ``position``        3        (q_m - Q_low) / (Q_high - Q_low), in [0, 1] inside Q
 ``velocity``        3        v_m / v_max (v_max = FlightParams.max_speed_xy)
-``attitude``        3        [roll, pitch, yaw] / pi
+``attitude``        3        [roll, pitch, yaw] wrapped to [-pi, pi), / pi (the simulator's yaw is
+                             continuous and may leave that interval)
 ``omega``           3        body rates / pi [1/s]
 ``last_rho``        K        K * rho_mk of the previous slot (1 = uniform share; uniform at reset)
 ``ue_rel``          3K       per UE k: (u_k - q_m) / (ax, ay, z_max), interleaved (dx, dy, dz)
@@ -104,7 +105,7 @@ def build_observations(config: ScenarioConfig, x: np.ndarray, last_rho: np.ndarr
     put(boundary_distances(q, low, high) / np.repeat(extent, 2))
     put((q - low) / extent)
     put(x[:, 3:6] / config.flight.max_speed_xy)
-    put(x[:, 6:9] / np.pi)
+    put(((x[:, 6:9] + np.pi) % (2.0 * np.pi) - np.pi) / np.pi)
     put(x[:, 9:12] / np.pi)
     put(k * last_rho)
     put(((ue_pos[None, :, :] - q[:, None, :]) / geo_scale).reshape(m, 3 * k))
