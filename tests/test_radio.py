@@ -454,3 +454,38 @@ def test_rho_budget_tolerance():
     rho[0, 2] = 1e-8
     with pytest.raises(ValueError, match="rho row sums"):
         downlink_se(_stats(), rho)
+
+
+@pytest.mark.parametrize("name", ["mr", "lmmse"])
+def test_compiled_kernel_matches_numpy_reference(name):
+    from lere.radio.estimation import estimates_from_observations
+    from lere.radio.kernels import KERNEL_PRECODERS, accumulate_moments
+    from lere.radio.precoding import PRECODERS
+
+    params, uav, ue = _small_system(n=3, k=5, tau=2, m=2, seed=8)
+    s = channel_statistics(uav, ue, params, 2, np.random.default_rng(0))
+    pilot = np.broadcast_to(s.pilot, s.beta.shape).copy()
+    tau, p = params.n_pilots, params.ul_power
+    psi, est, cov = estimator_matrices(s.nlos_cov, pilot, tau, p, params.noise_power)
+    psi_sqrt = np.linalg.cholesky(tau * psi)
+    z_const = p * cov.sum(axis=1) + params.noise_power * np.eye(3)
+    rng = np.random.default_rng(3)
+    w = rng.standard_normal((2, 64, tau, 3)) + 1j * rng.standard_normal((2, 64, tau, 3))
+    # numpy reference
+    y = np.sqrt(0.5) * np.einsum("atij,artj->atir", psi_sqrt, w)
+    ghat = estimates_from_observations(y, s.los_mean, est, pilot)
+    v = PRECODERS[name](ghat, z_const, p)
+    x = np.conj(np.swapaxes(v, -1, -2)) @ ghat
+    ref_mean, ref_power = x.sum(axis=1), (np.abs(x) ** 2).sum(axis=1)
+    ref_outer = np.einsum("arnl,arml->alnm", v, v.conj())
+    # kernel
+    mix = np.ascontiguousarray(np.sqrt(0.5) * est @ np.take_along_axis(psi_sqrt, pilot[:, :, None, None], axis=1))
+    mean, power = np.zeros((2, 5, 5), complex), np.zeros((2, 5, 5))
+    outer = np.zeros((2, 5, 3, 3), complex)
+    accumulate_moments(np.ascontiguousarray(w), np.ascontiguousarray(s.los_mean), mix, pilot,
+                       np.ascontiguousarray(z_const), p, KERNEL_PRECODERS[name], mean, power, outer)
+    scale = np.abs(ref_mean).max()
+    np.testing.assert_allclose(np.triu(mean), np.triu(ref_mean), atol=1e-10 * scale)
+    np.testing.assert_allclose(np.triu(power), np.triu(ref_power), atol=1e-10 * np.abs(ref_power).max())
+    np.testing.assert_allclose(np.tril(outer), np.tril(ref_outer), atol=1e-10 * np.abs(ref_outer).max())
+    np.testing.assert_allclose(ref_mean, np.conj(np.swapaxes(ref_mean, -1, -2)), atol=1e-10 * scale)  # Hermitian x

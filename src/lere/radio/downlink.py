@@ -18,7 +18,8 @@ import numpy as np
 
 from lere.config import RadioParams
 from lere.radio.correlation import local_scattering, steering_vector
-from lere.radio.estimation import estimator_matrices, los_mean, sample_estimates
+from lere.radio.estimation import estimator_matrices, los_mean
+from lere.radio.kernels import KERNEL_PRECODERS, accumulate_moments
 from lere.radio.geometry import geometry, large_scale_fading, los_probability, rician_factor
 from lere.radio.pilots import assign_pilots
 from lere.radio.precoding import get_precoder
@@ -30,7 +31,7 @@ RHO_TOLERANCE = 1e-9
 """Slack allowed on the per-AP power budget sum_k rho_mk <= 1."""
 
 _CHUNK_ELEMENTS = 1 << 20
-"""Complex entries per AP-realization block kept in memory at once (about 16 MB per array)."""
+"""Complex pilot-observation entries drawn at once (16 MB)."""
 
 
 @dataclass(frozen=True)
@@ -185,6 +186,13 @@ def _hermitian_sqrt(mat: np.ndarray) -> np.ndarray:
     return (vec * np.sqrt(np.clip(lam, 0.0, None))[..., None, :]) @ np.conj(np.swapaxes(vec, -1, -2))
 
 
+def _hermitian_complete(upper: np.ndarray, lower: bool = False) -> np.ndarray:
+    """Fill the other triangle of the last two axes by Hermitian symmetry."""
+    n = upper.shape[-1]
+    strict = np.tril(np.ones((n, n), bool), -1) if not lower else np.triu(np.ones((n, n), bool), 1)
+    return np.where(strict, np.conj(np.swapaxes(upper, -1, -2)), upper)
+
+
 def _second_order(rng: np.random.Generator, gbar: np.ndarray, rtilde: np.ndarray, pilot: np.ndarray,
                   params: RadioParams, realizations: int, precoder: str
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -195,27 +203,30 @@ def _second_order(rng: np.random.Generator, gbar: np.ndarray, rtilde: np.ndarray
     E|v_l^H g_k|^2 = E|v_l^H ghat_k|^2 + tr(C_k E{v_l v_l^H}): the error is integrated out exactly
     and only the estimates are drawn (lower variance, fewer draws).
     """
-    precode = get_precoder(precoder)
+    get_precoder(precoder)
+    kind = KERNEL_PRECODERS[precoder]
     n_ap, n_ue, n = gbar.shape
     tau, p, sigma2 = params.n_pilots, params.ul_power, params.noise_power
     psi, estimator, error_cov = estimator_matrices(rtilde, pilot, tau, p, sigma2)
     psi_sqrt = _hermitian_sqrt(tau * psi)
     z_const = p * error_cov.sum(axis=1) + sigma2 * np.eye(n)  # deterministic part of Eq. (lmmse)
-    chunk = max(1, min(realizations, _CHUNK_ELEMENTS // (n_ap * n_ue * max(n, n_ue))))
+    chunk = max(1, min(realizations, _CHUNK_ELEMENTS // (n_ap * tau * n)))
+    # mix[a, k] = sqrt(1/2) estimator[a, k] (tau_p Psi_{w_k})^{1/2}: white real normals -> estimate
+    pilot_c = np.ascontiguousarray(pilot, dtype=np.int64)
+    sqrt_k = np.take_along_axis(psi_sqrt, pilot_c[:, :, None, None], axis=1)
+    mix = np.ascontiguousarray(np.sqrt(0.5) * (estimator @ sqrt_k))
+    gbar_c, z_const = np.ascontiguousarray(gbar), np.ascontiguousarray(z_const)
     mean = np.zeros((n_ap, n_ue, n_ue), dtype=complex)
     power = np.zeros((n_ap, n_ue, n_ue))
     outer = np.zeros((n_ap, n_ue, n, n), dtype=complex)
     done = 0
     while done < realizations:
         count = min(chunk, realizations - done)
-        ghat = sample_estimates(rng, gbar, psi_sqrt, estimator, pilot, count)
-        v = precode(ghat, z_const, p)  # (A, r, N, K)
-        x = np.conj(np.swapaxes(v, -1, -2)) @ ghat  # x[a, r, l, k] = v_l^H ghat_k
-        mean += x.sum(axis=1)
-        power += (x.real ** 2 + x.imag ** 2).sum(axis=1)
-        vt = np.transpose(v, (0, 3, 2, 1))  # (A, K, N, r)
-        outer += vt @ np.conj(np.swapaxes(vt, -1, -2))  # sum_r v_l v_l^H
+        # (A, r, tau_p, N) complex white draws, real and imaginary parts viewed in place
+        w = rng.standard_normal((n_ap, count, tau, n, 2)).view(np.complex128)[..., 0]
+        accumulate_moments(w, gbar_c, mix, pilot_c, z_const, p, kind, mean, power, outer)
         done += count
+    mean, power, outer = _hermitian_complete(mean), _hermitian_complete(power), _hermitian_complete(outer, lower=True)
     outer /= realizations
     power = power / realizations + np.einsum("aknm,almn->alk", error_cov, outer).real
     vnorm = np.trace(outer, axis1=-2, axis2=-1).real

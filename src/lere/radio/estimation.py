@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["los_mean", "estimator_matrices", "sample_channels", "sample_estimates", "pilot_onehot"]
+__all__ = ["los_mean", "estimator_matrices", "sample_channels", "sample_estimates", "draw_observations",
+           "estimates_from_observations", "pilot_onehot"]
 
 
 def los_mean(beta: np.ndarray, kappa: np.ndarray, steering: np.ndarray) -> np.ndarray:
@@ -64,16 +65,28 @@ def sample_channels(rng: np.random.Generator, gbar: np.ndarray, rtilde_sqrt: np.
     return g, ghat
 
 
-def sample_estimates(rng: np.random.Generator, gbar: np.ndarray, psi_sqrt: np.ndarray, estimator: np.ndarray,
-                     pilot: np.ndarray, count: int) -> np.ndarray:
-    """``count`` draws of the MMSE estimates ghat (A, count, N, K), without drawing the true channels.
+def draw_observations(rng: np.random.Generator, psi_sqrt: np.ndarray, count: int) -> np.ndarray:
+    """``count`` draws of the centred pilot observations y_t - ybar_t, (A, tau_p, N, count).
 
-    The centred observations y_t - ybar_t of different pilots are independent CN(0, tau_p Psi_t), so
-    they are drawn directly (``psi_sqrt`` = (tau_p Psi_t)^{1/2}); ghat_mk = gbar_mk + sqrt(p_k)
-    Rtilde_mk Psi_mk^{-1} (y_{w_k} - ybar_{w_k}). Same law as :func:`sample_channels`, far fewer draws.
+    Observations of different pilots involve disjoint UEs and independent noise, so they are
+    independent CN(0, tau_p Psi_t); ``psi_sqrt`` = (tau_p Psi_t)^{1/2}, (A, tau_p, N, N).
     """
     n_ap, n_pilots, n, _ = psi_sqrt.shape
     z = rng.standard_normal((2, n_ap, n_pilots, n, count))
-    y = psi_sqrt @ (np.sqrt(0.5) * (z[0] + 1j * z[1]))  # (A, tau_p, N, r)
+    return psi_sqrt @ (np.sqrt(0.5) * (z[0] + 1j * z[1]))
+
+
+def estimates_from_observations(y: np.ndarray, gbar: np.ndarray, estimator: np.ndarray,
+                                pilot: np.ndarray) -> np.ndarray:
+    """ghat_mk = gbar_mk + sqrt(p_k) Rtilde_mk Psi_mk^{-1} (y_{w_k} - ybar_{w_k}), (A, r, N, K)."""
     y_k = np.take_along_axis(y, pilot[:, :, None, None], axis=1)  # (A, K, N, r)
     return np.transpose(estimator @ y_k + gbar[..., None], (0, 3, 2, 1))
+
+
+def sample_estimates(rng: np.random.Generator, gbar: np.ndarray, psi_sqrt: np.ndarray, estimator: np.ndarray,
+                     pilot: np.ndarray, count: int) -> np.ndarray:
+    """``count`` draws of the MMSE estimates ghat (A, count, N, K) without drawing the true channels.
+
+    Same law as the estimates of :func:`sample_channels`, with tau_p instead of K + tau_p draws.
+    """
+    return estimates_from_observations(draw_observations(rng, psi_sqrt, count), gbar, estimator, pilot)
