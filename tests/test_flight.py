@@ -376,3 +376,47 @@ def test_overflow_inside_the_loop_is_reported_as_non_finite(run):
         run(state, state.position, P)
     assert info.value.indices.tolist() == [0]
     assert info.value.steps.tolist() == [0]
+
+
+def test_euler_conventions_match_scipy_rotations():
+    # R = Rz(psi) Ry(theta) Rx(phi) (intrinsic ZYX) and T(Theta) checked against scipy's rotations:
+    # the thrust direction is R e3, and T(Theta) omega is the rate of the ZYX angles of R exp([omega] t).
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        phi, th, psi = rng.uniform(-1.2, 1.2), rng.uniform(-1.2, 1.2), rng.uniform(-3, 3)
+        om = rng.uniform(-2, 2, 3)
+        x = np.zeros((1, 12))
+        x[0, 6:9] = phi, th, psi
+        x[0, 9:12] = om
+        f_s = 20.0
+        dx = ref.body_derivative(x, np.array([[f_s, 0, 0, 0]]), np.zeros(1), np.zeros((1, 3)),
+                                 np.zeros((1, 3)), P)[0]
+        rot = Rotation.from_euler("ZYX", [psi, th, phi])
+        np.testing.assert_allclose(dx[3:6] + [0, 0, P.gravity], rot.apply([0, 0, f_s / P.mass]), atol=1e-12)
+        dt = 1e-6
+        later = (rot * Rotation.from_rotvec(om * dt)).as_euler("ZYX")[::-1]
+        earlier = (rot * Rotation.from_rotvec(-om * dt)).as_euler("ZYX")[::-1]
+        np.testing.assert_allclose(dx[6:9], wrap_diff(later, earlier) / (2 * dt), rtol=1e-6, atol=1e-6)
+
+
+def wrap_diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return (a - b + math.pi) % (2 * math.pi) - math.pi
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(0, 1000), st.floats(0, 1000), st.floats(50, 200), st.floats(-math.pi, math.pi))
+def test_hover_anywhere_any_yaw_stays_put(x, y, z, yaw):
+    q0 = np.array([[x, y, z]])
+    final, _ = execute_fm(QuadState.hover(q0, P, yaw=yaw), q0, P, n_steps=200)
+    np.testing.assert_allclose(final.position, q0, atol=1e-9)
+    np.testing.assert_allclose(final.attitude[0, 2], yaw, atol=1e-12)
+
+
+def test_large_batches_run():
+    rng = np.random.default_rng(0)
+    q0 = np.column_stack([rng.uniform(0, 1000, (100_000, 2)), np.full(100_000, 100.0)])
+    state = QuadState.hover(q0, P)
+    final, _ = execute_fm(state, q0 + [1.0, 0.0, 0.0], P, n_steps=2)
+    assert len(final) == 100_000 and np.all(np.isfinite(final.x))
