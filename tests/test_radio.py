@@ -470,7 +470,8 @@ def test_compiled_kernel_matches_numpy_reference(name):
     psi_sqrt = np.linalg.cholesky(tau * psi)
     z_const = p * cov.sum(axis=1) + params.noise_power * np.eye(3)
     rng = np.random.default_rng(3)
-    w = rng.standard_normal((2, 64, tau, 3)) + 1j * rng.standard_normal((2, 64, tau, 3))
+    w_parts = rng.standard_normal((2, tau, 3, 2, 100))  # kernel layout: (A, tau, N, re/im, r)
+    w = np.transpose(w_parts[:, :, :, 0] + 1j * w_parts[:, :, :, 1], (0, 3, 1, 2))  # (A, r, tau, N)
     # numpy reference
     y = np.sqrt(0.5) * np.einsum("atij,artj->atir", psi_sqrt, w)
     ghat = estimates_from_observations(y, s.los_mean, est, pilot)
@@ -482,7 +483,7 @@ def test_compiled_kernel_matches_numpy_reference(name):
     mix = np.ascontiguousarray(np.sqrt(0.5) * est @ np.take_along_axis(psi_sqrt, pilot[:, :, None, None], axis=1))
     mean, power = np.zeros((2, 5, 5), complex), np.zeros((2, 5, 5))
     outer = np.zeros((2, 5, 3, 3), complex)
-    accumulate_moments(np.ascontiguousarray(w), np.ascontiguousarray(s.los_mean), mix, pilot,
+    accumulate_moments(w_parts, np.ascontiguousarray(s.los_mean), mix, pilot,
                        np.ascontiguousarray(z_const), p, KERNEL_PRECODERS[name], mean, power, outer)
     scale = np.abs(ref_mean).max()
     np.testing.assert_allclose(np.triu(mean), np.triu(ref_mean), atol=1e-10 * scale)

@@ -222,8 +222,7 @@ def _second_order(rng: np.random.Generator, gbar: np.ndarray, rtilde: np.ndarray
     done = 0
     while done < realizations:
         count = min(chunk, realizations - done)
-        # (A, r, tau_p, N) complex white draws, real and imaginary parts viewed in place
-        w = rng.standard_normal((n_ap, count, tau, n, 2)).view(np.complex128)[..., 0]
+        w = rng.standard_normal((n_ap, tau, n, 2, count))  # real, imaginary parts; realizations last
         accumulate_moments(w, gbar_c, mix, pilot_c, z_const, p, kind, mean, power, outer)
         done += count
     mean, power, outer = _hermitian_complete(mean), _hermitian_complete(power), _hermitian_complete(outer, lower=True)
