@@ -237,7 +237,7 @@ class ScenarioConfig:
     se_window: int = param(5, "slots at the end of an episode averaged into S_ep", 1, None)
     max_initial_speed: float = param(5.0, "initial UAV speed ~ U(0, this) [m/s]", 0.0, None)
     power_action_gain: float = param(5.0, "c in rho_mk = sigmoid(c a_k) / max(1, sum_k sigmoid(c a_k)); with "
-                                     "a in [-1, 1] it sets the reachable power ratio between UEs (e^(2c))",
+                                     "a in [-1, 1] it sets the reachable power ratio between UEs (e^c)",
                                      0.0, None, lo_open=True)
     per_min_displacement: float = param(1.0, "PER denominator floor for tiny commanded moves [m]",
                                         0.0, None, lo_open=True)
