@@ -20,6 +20,7 @@ from lere.config import RadioParams
 from lere.radio import (
     assign_pilots,
     channel_statistics,
+    channel_statistics_batch,
     downlink_se,
     geometry,
     large_scale_fading,
@@ -121,6 +122,18 @@ def _case(m: int, n: int, k: int, realizations: int, repeat: int, ref_realizatio
     print(line, flush=True)
 
 
+def _batch_case(n_geo: int, realizations: int, repeat: int) -> None:
+    params = RadioParams()
+    rng = np.random.default_rng(3)
+    uav = np.concatenate([rng.uniform(0, 1000, (n_geo, 4, 2)), rng.uniform(50, 200, (n_geo, 4, 1))], axis=-1)
+    ue = np.concatenate([rng.uniform(0, 1000, (n_geo, 10, 2)), np.full((n_geo, 10, 1), 1.5)], axis=-1)
+    one_by_one = _time(lambda: [channel_statistics(uav[b], ue[b], params, realizations, np.random.default_rng(1))
+                                for b in range(n_geo)], repeat)
+    batched = _time(lambda: channel_statistics_batch(uav, ue, params, realizations, np.random.default_rng(1)), repeat)
+    print(f"batch of {n_geo} geometries (M=4 N=6 K=10 R={realizations}): one by one {one_by_one * 1e3:7.2f} ms, "
+          f"channel_statistics_batch {batched * 1e3:7.2f} ms, ratio x{one_by_one / batched:4.1f}", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions, smaller reference runs")
@@ -130,7 +143,8 @@ def main() -> None:
     for r in (200, 1000):
         _case(4, 6, 10, r, repeat, r if not args.quick else min(r, 200))
     for r in (200, 1000):
-        _case(16, 8, 40, r, max(1, repeat // 3), None if args.quick else 100)
+        _case(16, 8, 40, r, max(1, repeat // 3), None if args.quick else 50)
+    _batch_case(8, 200, repeat)
 
 
 if __name__ == "__main__":

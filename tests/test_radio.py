@@ -213,6 +213,13 @@ def test_mr_engine_matches_closed_form():
     np.testing.assert_allclose(d.total_interference, d.interference + d.gain_uncertainty)
 
 
+def test_every_precoder_has_a_kernel_branch():
+    from lere.radio.kernels import KERNEL_PRECODERS
+    from lere.radio.precoding import PRECODERS
+
+    assert set(PRECODERS) == set(KERNEL_PRECODERS)
+
+
 def test_unknown_precoder_lists_valid_names():
     params, uav, ue = _small_system()
     with pytest.raises(ValueError, match=r"precoder.*\['lmmse', 'mr'\]"):
@@ -414,6 +421,8 @@ def test_too_many_pilots_and_bad_rng_raise():
         channel_statistics(GOOD_UAV, GOOD_UE, RadioParams(n_pilots=4), 2, np.random.default_rng(0))
     with pytest.raises(ValueError, match="rng"):
         channel_statistics(GOOD_UAV, GOOD_UE, RadioParams(n_pilots=1), 2, 0)
+    with pytest.raises(ValueError, match="area"):
+        channel_statistics(GOOD_UAV, GOOD_UE, RadioParams(n_pilots=1), 2, np.random.default_rng(0), area=(1000.0, -1.0))
     # tau_p = K is allowed
     channel_statistics(GOOD_UAV, GOOD_UE, RadioParams(n_pilots=3), 2, np.random.default_rng(0))
 

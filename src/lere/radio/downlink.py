@@ -143,6 +143,8 @@ def _check_inputs(uav: np.ndarray, ue: np.ndarray, params: RadioParams, realizat
     if ue.shape[-1] == 2:
         ue = np.concatenate([ue, np.full(ue.shape[:-1] + (1,), params.ue_height)], axis=-1)
     if area is not None:
+        if len(area) != 2 or not all(np.isfinite(v) and v > 0 for v in area):
+            raise ValueError(f"area must be None or two positive finite side lengths (ax, ay) [m], got {area!r}")
         ax, ay = (float(v) for v in area)
         inside = (ue[..., 0] >= 0.0) & (ue[..., 0] <= ax) & (ue[..., 1] >= 0.0) & (ue[..., 1] <= ay)
         if not np.all(inside):
