@@ -28,11 +28,12 @@ def test_writes_every_file_and_a_json_summary(smoke):
     for name in summary["files"]:
         assert (out / name).stat().st_size > 0
     assert json.loads((out / "summary.json").read_text()) == json.loads(json.dumps(summary))
-    assert set(summary["trends"]) == {"coupled_gt_pure", "abs_dz_increases_per", "descent_gt_ascent",
+    assert {t["name"] for t in summary["trends"]} == {"coupled_gt_pure", "abs_dz_increases_per", "descent_gt_ascent",
                                       "per_rises_with_speed", "per_rises_with_theta_v",
                                       "heading_deviation_increases_per"}
-    for trend in summary["trends"].values():
+    for trend in summary["trends"]:
         assert trend["verdict"] in {"shown", "partly shown", "not shown"}
+        assert trend["holds"] == (trend["verdict"] == "shown") and trend["statement"] and trend["evidence"]
         assert 0.0 <= trend["fraction_agreeing"] <= 1.0
     text = (out / "summary.txt").read_text()
     assert "50 m horizontal step" in text and "coupled" in text

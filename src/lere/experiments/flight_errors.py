@@ -126,7 +126,8 @@ def _verdict(frac: float | None) -> str:
     return "shown" if frac >= 0.8 else ("partly shown" if frac >= 0.5 else "not shown")
 
 
-def _trends(a: list[dict], b: list[dict], c: list[dict], pr: StudyPreset) -> dict[str, dict[str, Any]]:
+def _trends(a: list[dict], b: list[dict], c: list[dict], pr: StudyPreset) -> list[dict[str, Any]]:
+    """One entry per trend of Section IV: ``holds`` when >= 80 % of the comparisons agree."""
     pa = {(r["dxy_m"], r["dz_m"]): r["per_mean"] for r in a}
     dxy_pos = [d for d in pr.dxy if d > 0]
     dz_nz = [z for z in pr.dz if z != 0]
@@ -169,11 +170,14 @@ def _trends(a: list[dict], b: list[dict], c: list[dict], pr: StudyPreset) -> dic
         "heading_deviation_increases_per": ("heading deviation increases PER (Fig. 4b, 4c)",
                                             with_dev(b, "v0_mps") + with_dev(c, "theta_v_deg")),
     }
-    out = {}
+    out = []
     for name, (claim, pairs) in specs.items():
         frac = _fraction(pairs)
-        out[name] = {"paper": claim, "comparisons": len(pairs), "fraction_agreeing": frac,
-                     "verdict": _verdict(frac)}
+        verdict = _verdict(frac)
+        evidence = ("no comparison on this grid" if frac is None else
+                    f"{100 * frac:.0f}% of {len(pairs)} pairwise comparisons of mean PER agree")
+        out.append({"name": name, "statement": claim, "holds": verdict == "shown", "verdict": verdict,
+                    "fraction_agreeing": frac, "comparisons": len(pairs), "evidence": evidence})
     return out
 
 
@@ -256,10 +260,8 @@ def _summary_text(summary: dict[str, Any]) -> str:
     lines = [f"Flight-error study (Section IV, Fig. 4), preset {summary['preset']!r}, seed {summary['seed']}",
              f"{summary['directions']} random directions per point; one slot of {summary['horizon_s']:.2f} s; "
              "disturbances off.", "", "Trends the paper states, and what this model shows:"]
-    for t in summary["trends"].values():
-        frac = t["fraction_agreeing"]
-        share = "n/a" if frac is None else f"{100 * frac:.0f}% of {t['comparisons']} comparisons agree"
-        lines.append(f"- {t['paper']}: {t['verdict'].upper()} ({share})")
+    for t in summary["trends"]:
+        lines.append(f"- {t['statement']}: {t['verdict'].upper()} ({t['evidence']})")
     s = summary["step_50m"]
     lines += ["", f"50 m horizontal step from hover after {s['horizon_s']:.1f} s: {s['position_error_m']:.2f} m "
               f"from the target, still moving at {s['speed_mps']:.2f} m/s, pitch {s['pitch_deg']:.1f} deg "
