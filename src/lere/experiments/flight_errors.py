@@ -64,8 +64,10 @@ PRESETS: dict[str, StudyPreset] = {
 _ALTITUDE = 100.0          # start altitude [m]: far from any floor or ceiling of Q
 
 
-def _per_batch(params: FlightParams, move: np.ndarray, v0: np.ndarray, yaw0: np.ndarray) -> np.ndarray:
-    """PER of one FM slot for UAVs starting at (0, 0, _ALTITUDE) with velocity v0 and yaw yaw0."""
+def _per_batch(params: FlightParams, move: np.ndarray, v0: np.ndarray, yaw0: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """PER and end-of-slot speed [m/s] of one FM slot for UAVs starting at (0, 0, _ALTITUDE) with
+    velocity v0 and yaw yaw0."""
     from lere.flight import QuadState, execute_fm
 
     b = move.shape[0]
@@ -74,12 +76,17 @@ def _per_batch(params: FlightParams, move: np.ndarray, v0: np.ndarray, yaw0: np.
     x = base.x.copy()
     x[:, 3:6] = v0
     final, _ = execute_fm(QuadState(x, base.rotor), q0 + move, params)
-    return np.linalg.norm(final.position - (q0 + move), axis=1) / np.linalg.norm(move, axis=1)
+    per = np.linalg.norm(final.position - (q0 + move), axis=1) / np.linalg.norm(move, axis=1)
+    return per, np.linalg.norm(final.velocity, axis=1)
 
 
-def _stats(per: np.ndarray) -> dict[str, float]:
+def _stats(per_speed: tuple[np.ndarray, np.ndarray]) -> dict[str, float]:
+    """Mean, std and standard error of PER over the directions, and the mean end-of-slot speed (the
+    residual motion the under-damped loop leaves, which sets where in its swing the UAV is at T_f)."""
+    per, speed = per_speed
     return {"per_mean": float(per.mean()), "per_std": float(per.std(ddof=1)) if per.size > 1 else 0.0,
-            "per_sem": float(per.std(ddof=1) / math.sqrt(per.size)) if per.size > 1 else 0.0, "n": int(per.size)}
+            "per_sem": float(per.std(ddof=1) / math.sqrt(per.size)) if per.size > 1 else 0.0, "n": int(per.size),
+            "end_speed_mean_mps": float(speed.mean())}
 
 
 def _panel_a(params: FlightParams, pr: StudyPreset, rng: np.random.Generator, bar) -> list[dict[str, float]]:
