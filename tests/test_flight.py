@@ -3,7 +3,6 @@ symmetries of the airframe, the numpy reference, and the stated input errors."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -90,7 +89,6 @@ def test_body_rk4_converges_at_fourth_order_and_matches_dop853():
     rng = np.random.default_rng(3)
     seg_dt, segments = 0.02, 20
     n, w_res = _piecewise_inputs(rng, segments)
-    zero = np.zeros((1, 3))
     d_v, d_w = np.array([[0.05, -0.02, 0.01]]), np.array([[1e-4, -2e-4, 5e-5]])
 
     def rhs(_t, y, k):
@@ -112,7 +110,6 @@ def test_body_rk4_converges_at_fourth_order_and_matches_dop853():
     ratios = [a / b for a, b in zip(errors, errors[1:])]
     assert all(12.0 < r < 20.0 for r in ratios), ratios
     assert errors[2] < 1e-8            # h = 0.005, the paper's step
-    assert zero.sum() == 0.0
 
 
 def test_free_fall_with_motors_off():
