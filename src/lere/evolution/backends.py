@@ -1,0 +1,239 @@
+"""Training backends: candidate jobs run in parallel, each in its own process, with a time limit.
+
+A :class:`TrainJob` is plain data (reward code text, the config, seeds, an output folder and the
+trainer as a ``"module:function"`` path), so it pickles into a spawned process or a Ray task; the
+trainer returns a JSON-compatible dict and :func:`run_job` writes it to ``<out>/result.json``
+atomically. Nobody parses stdout. A worker that dies, raises or overruns ``job_timeout`` yields a
+failed result for that candidate (``status`` "failed" / "timeout"), never a hang.
+
+* ``local``: ``multiprocessing`` with the spawn start method, at most ``workers`` jobs at once, one
+  torch / BLAS thread per job.
+* ``ray``: Ray tasks (``num_cpus=1``, no automatic retries) on a local Ray or the cluster at
+  ``address``; the optional ``[ray]`` extra.
+
+Jobs seed everything from ``TrainJob.seed`` inside the worker, so the same job gives the same
+result on either backend.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import multiprocessing as mp
+import os
+import time
+import traceback
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from multiprocessing.connection import wait
+from pathlib import Path
+from typing import Any
+
+from lere.config import LereConfig
+from lere.io import atomic_write_json
+
+__all__ = ["TrainJob", "run_job", "LocalBackend", "RayBackend", "BACKENDS", "make_backend", "DEFAULT_TRAINER"]
+
+DEFAULT_TRAINER = "lere.evolution.training:train_candidate"
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+
+@dataclass(frozen=True)
+class TrainJob:
+    """One candidate to train and evaluate (picklable; no live objects)."""
+
+    name: str
+    reward_code: str
+    config: LereConfig
+    seed: int
+    out: str
+    """folder the trainer owns (checkpoints, evaluation records, result.json)"""
+    episodes: int
+    eval_episodes: int
+    eval_seed: int
+    motion: str = "fm"
+    trainer: str = DEFAULT_TRAINER
+    """``module:function`` taking the job and returning the outcome dict"""
+
+    def __post_init__(self) -> None:
+        if self.motion not in ("fm", "im"):
+            raise ValueError(f"motion must be 'fm' or 'im', got {self.motion!r}")
+        if ":" not in self.trainer:
+            raise ValueError(f"trainer must be 'module:function', got {self.trainer!r}")
+        for name in ("episodes", "eval_episodes"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+
+    @property
+    def result_path(self) -> Path:
+        return Path(self.out) / "result.json"
+
+
+def _resolve(path: str) -> Callable[[TrainJob], Mapping[str, Any]]:
+    module, _, func = path.partition(":")
+    return getattr(importlib.import_module(module), func)
+
+
+def _failed(job: TrainJob, status: str, error: str, started: float) -> dict[str, Any]:
+    return {"name": job.name, "status": status, "error": error, "wall_s": time.time() - started}
+
+
+def run_job(job: TrainJob) -> dict[str, Any]:
+    """Train one candidate in this process (one thread) and write ``result.json``; never raises."""
+    started = time.time()
+    for var in _THREAD_VARS:
+        os.environ[var] = "1"
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+        outcome = dict(_resolve(job.trainer)(job))
+        outcome.setdefault("status", "ok")
+        outcome.update(name=job.name, wall_s=time.time() - started)
+        json.dumps(outcome, allow_nan=False)  # a trainer bug must surface here, not in the parent
+    except Exception as exc:  # a failed candidate, reported with its traceback
+        outcome = _failed(job, "failed", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=8)}", started)
+    Path(job.out).mkdir(parents=True, exist_ok=True)
+    atomic_write_json(job.result_path, outcome)
+    return outcome
+
+
+def _child(job: TrainJob, conn: Any) -> None:
+    conn.send(run_job(job))
+    conn.close()
+
+
+OnDone = Callable[[TrainJob, Mapping[str, Any]], None]
+
+
+class LocalBackend:
+    """Spawned processes, at most ``workers`` at a time, each killed after ``job_timeout`` seconds."""
+
+    name = "local"
+
+    def __init__(self, workers: int, job_timeout: float, poll_s: float = 0.2) -> None:
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        if not job_timeout > 0:
+            raise ValueError(f"job_timeout must be > 0, got {job_timeout}")
+        self.workers = workers
+        self.job_timeout = job_timeout
+        self.poll_s = poll_s
+
+    def run(self, jobs: Sequence[TrainJob], on_done: OnDone | None = None) -> list[dict[str, Any]]:
+        ctx = mp.get_context("spawn")
+        results: dict[int, dict[str, Any]] = {}
+        pending = list(enumerate(jobs))
+        running: dict[int, tuple[Any, Any, float]] = {}
+
+        def finish(i: int, result: dict[str, Any]) -> None:
+            results[i] = result
+            if not jobs[i].result_path.is_file() or result["status"] != "ok":
+                Path(jobs[i].out).mkdir(parents=True, exist_ok=True)
+                atomic_write_json(jobs[i].result_path, result)
+            if on_done is not None:
+                on_done(jobs[i], result)
+
+        while pending or running:
+            while pending and len(running) < self.workers:
+                i, job = pending.pop(0)
+                recv, send = ctx.Pipe(duplex=False)
+                proc = ctx.Process(target=_child, args=(job, send), name=f"lere-train-{job.name}", daemon=False)
+                proc.start()
+                send.close()
+                running[i] = (proc, recv, time.time())
+            wait([r for _, r, _ in running.values()] + [p.sentinel for p, _, _ in running.values()],
+                 timeout=self.poll_s)
+            for i in list(running):
+                proc, recv, started = running[i]
+                result = None
+                if recv.poll():
+                    try:
+                        result = recv.recv()
+                    except EOFError:
+                        result = None
+                if result is not None:
+                    proc.join()
+                elif not proc.is_alive():
+                    proc.join()
+                    result = _failed(jobs[i], "failed", f"worker died with exit code {proc.exitcode}", started)
+                elif time.time() - started > self.job_timeout:
+                    proc.terminate()
+                    proc.join(5.0)
+                    if proc.is_alive():
+                        proc.kill()
+                        proc.join()
+                    result = _failed(jobs[i], "timeout", f"exceeded job_timeout={self.job_timeout:g} s", started)
+                else:
+                    continue
+                recv.close()
+                del running[i]
+                finish(i, result)
+        return [results[i] for i in range(len(jobs))]
+
+
+class RayBackend:
+    """Ray tasks (``num_cpus=1``), at most ``workers`` in flight, each cancelled after ``job_timeout``."""
+
+    name = "ray"
+
+    def __init__(self, workers: int, job_timeout: float, address: str = "") -> None:
+        try:
+            import ray
+        except ImportError as exc:
+            raise ValueError("backend 'ray' needs Ray: pip install 'lere[ray]'") from exc
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        self._ray = ray
+        self.workers = workers
+        self.job_timeout = job_timeout
+        if not ray.is_initialized():
+            if address:
+                ray.init(address=address, include_dashboard=False, log_to_driver=False)
+            else:
+                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        self._task = ray.remote(num_cpus=1, max_retries=0)(run_job)
+
+    def run(self, jobs: Sequence[TrainJob], on_done: OnDone | None = None) -> list[dict[str, Any]]:
+        ray = self._ray
+        results: dict[int, dict[str, Any]] = {}
+        pending = list(enumerate(jobs))
+        running: dict[Any, tuple[int, float]] = {}
+        while pending or running:
+            while pending and len(running) < self.workers:
+                i, job = pending.pop(0)
+                running[self._task.remote(job)] = (i, time.time())
+            ready, _ = ray.wait(list(running), num_returns=1, timeout=0.5)
+            now = time.time()
+            for ref in list(running):
+                i, started = running[ref]
+                if ref in ready:
+                    try:
+                        result = ray.get(ref, timeout=60)
+                    except Exception as exc:  # a crashed worker or task error: a failed candidate
+                        result = _failed(jobs[i], "failed", f"{type(exc).__name__}: {exc}", started)
+                elif now - started > self.job_timeout:
+                    ray.cancel(ref, force=True)
+                    result = _failed(jobs[i], "timeout", f"exceeded job_timeout={self.job_timeout:g} s", started)
+                else:
+                    continue
+                del running[ref]
+                results[i] = result
+                if result["status"] != "ok":
+                    Path(jobs[i].out).mkdir(parents=True, exist_ok=True)
+                    atomic_write_json(jobs[i].result_path, result)
+                if on_done is not None:
+                    on_done(jobs[i], result)
+        return [results[i] for i in range(len(jobs))]
+
+
+BACKENDS: dict[str, Callable[..., Any]] = {"local": LocalBackend, "ray": RayBackend}
+
+
+def make_backend(name: str, workers: int, job_timeout: float, address: str = "") -> Any:
+    """The backend called ``name`` ("local" or "ray")."""
+    if name == "local":
+        return LocalBackend(workers, job_timeout)
+    if name == "ray":
+        return RayBackend(workers, job_timeout, address)
+    raise ValueError(f"backend {name!r} is unknown; valid: {sorted(BACKENDS)}")

@@ -1,0 +1,571 @@
+"""The LERE loop (Algorithm 2, Section VII) and the EUREKA baseline, over a resumable run directory.
+
+Per round: the designer writes C candidates (one request each: the planner with chain-of-thought in
+round 0, reflective evolution with the history context afterwards); each is extracted and screened
+(executability, then Eq. (RLAC) on the offline bank); the passing ones train in parallel on the
+backend and are evaluated on the same test seeds; the best by evaluation S_ep (ties: lower PER_ep)
+is R_i*, whose macro and micro feedback, the round's logic feedback and the RLAC-failed rewards go
+into the history context H; the historical best is R_opt. EUREKA (``method="eureka"``): 16
+candidates per round over 1 + 5 rounds, Eureka's reward reflection (component values along training),
+no RLAC, and the context replaced by the previous round's best each round.
+
+Run directory (every file written atomically, each right after the step that produced it)::
+
+    run.json  config.toml  budget.json  llm/request_*.json  bank/
+    rounds/r<i>/c<c>/reply.json   designer reply (or its error) and the messages sent
+    rounds/r<i>/c<c>/reward.py    extracted code
+    rounds/r<i>/c<c>/screen.json  extraction, executability and RLAC verdicts
+    rounds/r<i>/c<c>/job/         trainer output (result.json, train/, eval/)
+    rounds/r<i>/round.json        R_i*, feedback (text and data), per-candidate summary
+    history.json  result.json  report.md  R_opt.py
+
+``resume=True`` skips every step whose file exists, so a run killed at any point redoes nothing
+that finished (a training job killed half-way continues from its last checkpoint).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from lere.config import LereConfig, config_to_dict, load_config, save_config
+from lere.evolution.backends import DEFAULT_TRAINER, TrainJob, make_backend
+from lere.evolution.context import system_message
+from lere.evolution.designers import (Budget, BudgetExceeded, Designer, DesignerError, DesignReply, DesignRequest,
+                                      make_designer)
+from lere.evolution.extract import extract_reward_code
+from lere.evolution.feedback import (eureka_reflection, execution_feedback, logic_feedback, macro_feedback,
+                                     micro_feedback)
+from lere.evolution.history import HistoryContext, RoundEntry
+from lere.evolution.prompts import fill
+from lere.evolution.rlac import EpisodeBank, ScreenResult, screen_candidate
+from lere.io import atomic_write_json, atomic_write_text
+
+__all__ = ["EvolutionResult", "run_lere", "run_eureka", "load_result", "RUN_FORMAT"]
+
+log = logging.getLogger("lere.evolution")
+
+RUN_FORMAT = "lere-evolution-run-v1"
+_FOCUS = ("the team SE objective and the interference it suffers", "the individual SE contribution of each UAV",
+          "the flight executability of the commanded targets")
+
+
+@dataclass
+class EvolutionResult:
+    """What an evolution run produced (also ``result.json`` in the run directory)."""
+
+    method: str
+    out: Path
+    designer: str
+    is_llm: bool
+    best_name: str | None
+    """R_opt's candidate name (None when no candidate ever trained)"""
+    best_code: str | None
+    """R_opt as reward code"""
+    best_metrics: dict[str, Any]
+    """{"S_ep", "PER_ep", "round"} of R_opt's policy on the test seeds"""
+    best_policy_dir: Path | None
+    """the training run of R_opt's policy (``checkpoint.pt``; load with ``lere.marl.load_run``)"""
+    rounds: list[dict[str, Any]]
+    """per round: candidates (reply, screening, training), R_i*, feedback (text and data)"""
+    accounting: dict[str, Any]
+    """queries, prompt/completion tokens, generated, executable, executability rate, RLAC pass rate, wall time"""
+    status: str = "complete"
+    """"complete" or "budget_exhausted\""""
+
+    @property
+    def per_round_best(self) -> list[dict[str, Any] | None]:
+        """R_i* of every round: {"name", "S_ep", "PER_ep"} (None for a round where nothing trained)."""
+        out = []
+        for r in self.rounds:
+            b = r.get("best")
+            out.append(None if b is None else {"round": r["round"], "name": b["name"], "S_ep": b["S_ep"],
+                                               "PER_ep": b["PER_ep"]})
+        return out
+
+    def to_json(self) -> dict[str, Any]:
+        return {"format": RUN_FORMAT, "method": self.method, "out": str(self.out), "designer": self.designer,
+                "is_llm": self.is_llm, "best_name": self.best_name, "best_code": self.best_code,
+                "best_metrics": self.best_metrics,
+                "best_policy_dir": None if self.best_policy_dir is None else str(self.best_policy_dir),
+                "per_round_best": self.per_round_best, "accounting": self.accounting, "status": self.status,
+                "rounds": self.rounds}
+
+
+def load_result(out: str | Path) -> EvolutionResult:
+    """Read ``result.json`` of a finished run."""
+    path = Path(out) / "result.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{str(out)!r} holds no finished evolution run (no result.json)")
+    d = json.loads(path.read_text(encoding="utf-8"))
+    return EvolutionResult(method=d["method"], out=Path(d["out"]), designer=d["designer"], is_llm=d["is_llm"],
+                           best_name=d["best_name"], best_code=d["best_code"], best_metrics=d["best_metrics"],
+                           best_policy_dir=None if d["best_policy_dir"] is None else Path(d["best_policy_dir"]),
+                           rounds=d["rounds"], accounting=d["accounting"], status=d["status"])
+
+
+def _read(path: Path) -> Any:
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def _designer_label(designer: Designer) -> str:
+    return designer.name if designer.is_llm else f"{designer.name} (rule-based, not an LLM)"
+
+
+@dataclass
+class _Candidate:
+    index: int
+    name: str
+    folder: Path
+    reply: dict[str, Any] | None = None
+    screen: dict[str, Any] | None = None
+    outcome: dict[str, Any] | None = None
+    code: str | None = None
+
+
+@dataclass
+class _Run:
+    config: LereConfig
+    out: Path
+    seed: int
+    designer: Designer
+    budget: Budget
+    progress: bool
+    trainer: str
+    history: HistoryContext = field(default_factory=HistoryContext)
+    bank: EpisodeBank | None = None
+    wall_before: float = 0.0
+    started: float = field(default_factory=time.time)
+
+    # ---- bookkeeping -------------------------------------------------------------------------
+    @property
+    def evo(self) -> Any:
+        return self.config.evolution
+
+    @property
+    def method(self) -> str:
+        return self.evo.method
+
+    def wall(self) -> float:
+        return self.wall_before + time.time() - self.started
+
+    def save_run_json(self, status: str) -> None:
+        atomic_write_json(self.out / "run.json", {
+            "format": RUN_FORMAT, "method": self.method, "seed": self.seed, "designer": self.designer.name,
+            "designer_label": _designer_label(self.designer), "is_llm": self.designer.is_llm,
+            "trainer": self.trainer, "status": status, "wall_s": self.wall()})
+
+    def candidate_name(self, r: int, c: int) -> str:
+        return f"reward_init_{c + 1}" if r == 0 else f"reward_iter{r}_{c + 1}"
+
+    # ---- design --------------------------------------------------------------------------------
+    def system(self) -> str:
+        return system_message(self.config.scenario, self.evo.motion)
+
+    def _hint(self, c: int, n: int) -> str:
+        if n == 1:
+            return ""
+        return f" Make this candidate differ from the others of the round by emphasising {_FOCUS[c % len(_FOCUS)]}."
+
+    def _prev(self, r: int) -> dict[str, Any]:
+        return _read(self.out / "rounds" / f"r{r - 1}" / "round.json")
+
+    def _structured_feedback(self, r: int) -> dict[str, Any] | None:
+        if r == 0:
+            return None
+        prev = self._prev(r)
+        fb = prev["feedback"]
+        latest = prev["best"]
+        opt = self.history.opt
+        base: Mapping[str, Any] | None = latest
+        if self.method == "lere" and self.evo.context and opt is not None and (
+                latest is None or opt.s_ep > latest["S_ep"]):
+            base = {"name": opt.best_name, "code": opt.best_code, "S_ep": opt.s_ep, "PER_ep": opt.per_ep}
+        if self.method == "eureka":
+            return {"base": base, "macro": fb.get("macro"), "execution": fb.get("execution", [])}
+        return {"base": base,
+                "macro": fb.get("macro") if self.evo.macro else None,
+                "micro": fb.get("micro") if self.evo.micro else None,
+                "logic": fb.get("logic", []) if self.evo.logic else [],
+                "execution": fb.get("execution", [])}
+
+    def _user_message(self, r: int, c: int, n: int) -> str:
+        if self.method == "eureka":
+            if r == 0:
+                return fill("eureka_initial", candidate_index=c + 1, n_candidates=n)
+            prev = self._prev(r)
+            best = prev["best"]
+            execution = "\n".join(e["text"] for e in prev["feedback"].get("execution", []))
+            if best is None:
+                return (fill("eureka_initial", candidate_index=c + 1, n_candidates=n)
+                        + "\nNone of the previous round's rewards trained. Errors:\n" + execution)
+            counts = prev["counts"]
+            summary = (f"Of {counts['generated']} generated rewards, {counts['executable']} were executable and "
+                       f"{counts['trained']} trained; the best by evaluation S_ep was {best['name']} "
+                       f"(S_ep {best['S_ep']:.4g} bit/s/Hz, PER_ep {best['PER_ep']:.4g}).")
+            reflection = prev["feedback"].get("eureka", {}).get("text", "")
+            return fill("eureka_reflection", summary=summary, code=best["code"].strip(), reflection=reflection,
+                        candidate_index=c + 1, n_candidates=n)
+        if r == 0:
+            return fill("planner", candidate_index=c + 1, n_candidates=n, diversity_hint=self._hint(c, n))
+        prev = self._prev(r)
+        kinds = [k for k in ("logic", "macro", "micro") if getattr(self.evo, k)]
+        execution = "\n".join(e["text"] for e in prev["feedback"].get("execution", []))
+        best = prev["best"]
+        return fill("reflection", round_index=r, best_name=best["name"] if best else "none (nothing trained)",
+                    history=self.history.render(kinds, context=self.evo.context),
+                    execution=(execution + "\n") if execution else "", candidate_index=c + 1, n_candidates=n,
+                    diversity_hint=self._hint(c, n))
+
+    def design(self, r: int, cands: list[_Candidate]) -> bool:
+        """Replies for every candidate without one; False when the budget stopped the round."""
+        n = len(cands)
+        system = None
+        feedback = None
+        for cand in cands:
+            path = cand.folder / "reply.json"
+            if path.is_file():
+                cand.reply = _read(path)
+                continue
+            if system is None:
+                system = self.system()
+                feedback = self._structured_feedback(r)
+            messages = ({"role": "system", "content": system},
+                        {"role": "user", "content": self._user_message(r, cand.index, n)})
+            request = DesignRequest(method=self.method, round_index=r, candidate_index=cand.index, n_candidates=n,
+                                    messages=messages, feedback=feedback, seed=self.seed)
+            try:
+                reply = self.designer.propose(request)
+                record = {"ok": True, **reply.to_json()}
+            except BudgetExceeded as exc:
+                log.warning("designer budget exhausted in round %d: %s", r, exc)
+                return False
+            except DesignerError as exc:
+                log.warning("designer failed on %s: %s", cand.name, exc)
+                record = {"ok": False, "error": str(exc), "attempts": exc.attempts,
+                          "prompt_tokens": exc.prompt_tokens, "completion_tokens": exc.completion_tokens,
+                          "designer": self.designer.name, "is_llm": self.designer.is_llm}
+            record["messages"] = list(messages)
+            atomic_write_json(path, record)
+            cand.reply = record
+        return True
+
+    # ---- screening -----------------------------------------------------------------------------
+    def check_records(self) -> list[Any] | None:
+        from lere.rewards.loader import default_check_records
+
+        if self.bank is None:
+            return None
+        return default_check_records() + self.bank.check_steps(1)
+
+    def screen(self, cands: list[_Candidate]) -> None:
+        records = None
+        for cand in cands:
+            if cand.reply is None or not cand.reply["ok"]:
+                continue
+            path = cand.folder / "screen.json"
+            if path.is_file():
+                cand.screen = _read(path)
+            else:
+                ext = extract_reward_code(cand.reply["text"], cand.reply["finish_reason"])
+                extraction = {"stage": ext.stage, "reason": ext.reason, "blocks": ext.blocks}
+                if not ext.ok:
+                    result = ScreenResult(False, ext.stage, ext.reason)
+                else:
+                    atomic_write_text(cand.folder / "reward.py", ext.code)
+                    if records is None:
+                        records = self.check_records()
+                    result = screen_candidate(ext.code, cand.name, self.bank, self.evo.rlac_well_fraction,
+                                              run_rlac=self.method == "lere", check_records=records)
+                cand.screen = {"extraction": extraction, **result.to_json()}
+                atomic_write_json(path, cand.screen)
+            if (cand.folder / "reward.py").is_file():
+                cand.code = (cand.folder / "reward.py").read_text(encoding="utf-8")
+
+    # ---- training ------------------------------------------------------------------------------
+    def train(self, cands: list[_Candidate]) -> None:
+        jobs = []
+        for cand in cands:
+            if cand.screen is None or not cand.screen["passed"]:
+                continue
+            job = TrainJob(name=cand.name, reward_code=cand.code, config=self.config, seed=self.seed,
+                           out=str(cand.folder / "job"), episodes=self.evo.train_episodes,
+                           eval_episodes=self.evo.eval_episodes, eval_seed=self.config.maddpg.eval_seed,
+                           motion=self.evo.motion, trainer=self.trainer)
+            if job.result_path.is_file():
+                cand.outcome = _read(job.result_path)
+            else:
+                jobs.append((cand, job))
+        if not jobs:
+            return
+        backend = make_backend(self.evo.backend, self.evo.workers, self.evo.job_timeout, self.evo.address)
+        log.info("training %d candidate(s) on the %s backend (%d worker(s))", len(jobs), backend.name,
+                 self.evo.workers)
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(jobs), desc="train candidates", unit="job", disable=not self.progress)
+
+        def done(job: TrainJob, result: Mapping[str, Any]) -> None:
+            bar.update(1)
+            log.info("%s: %s%s", job.name, result["status"],
+                     f" S_ep {result['S_ep']:.4g} PER_ep {result['PER_ep']:.4g}" if result["status"] == "ok" else
+                     f" ({str(result.get('error', ''))[:200]})")
+            self.save_run_json("running")
+
+        try:
+            results = backend.run([j for _, j in jobs], on_done=done)
+        finally:
+            bar.close()
+        for (cand, _), result in zip(jobs, results):
+            cand.outcome = result
+
+    # ---- feedback and selection ----------------------------------------------------------------
+    def summarize(self, r: int, cands: list[_Candidate]) -> dict[str, Any]:
+        from lere.env.record import EpisodeRecord
+        from lere.rewards.loader import load_reward
+
+        ok = [c for c in cands if c.outcome is not None and c.outcome["status"] == "ok"]
+        best = max(ok, key=lambda c: (c.outcome["S_ep"], -c.outcome["PER_ep"], -c.index)) if ok else None
+        fb: dict[str, Any] = {"execution": [], "logic": []}
+        rlac_failed = []
+        for c in cands:
+            s = c.screen
+            if s is None:
+                continue
+            if not s["executable"]:
+                fb["execution"].append(execution_feedback(c.name, s["stage"], s["reason"], s["line"]))
+            elif s["rlac"] is not None and not s["rlac"]["passed"]:
+                data = logic_feedback(c.name, ScreenResult.from_json(s).rlac, self.bank)
+                fb["logic"].append({**data, "code": c.code})
+                rlac_failed.append({"name": c.name, "code": c.code,
+                                    "reason": f"RLAC margin {s['rlac']['margin']:.4g} <= 0"})
+        texts: dict[str, str] = {}
+        if fb["execution"]:
+            texts["execution"] = "\n".join(e["text"] for e in fb["execution"])
+        best_record = None
+        if best is not None:
+            o = best.outcome
+            if best.screen["rlac"] is not None and not fb["logic"]:
+                fb["logic"].append({**logic_feedback(best.name, ScreenResult.from_json(best.screen).rlac, self.bank),
+                                    "code": best.code})
+            if o.get("evaluations"):
+                fb["macro"] = macro_feedback(best.name, o["evaluations"], self.evo.train_episodes,
+                                             self.config.scenario.n_uavs)
+                texts["macro"] = fb["macro"]["text"]
+                if self.method == "eureka":
+                    fb["eureka"] = eureka_reflection(best.name, o["evaluations"])
+            records = [EpisodeRecord.load(best.folder / "job" / p) for p in o.get("eval_records", [])]
+            if records:
+                reward = load_reward(best.code, name=best.name)
+                fb["micro"] = micro_feedback(best.name, reward, records, self.evo.micro_samples)
+                texts["micro"] = fb["micro"]["text"]
+            best_record = {"name": best.name, "code": best.code, "S_ep": o["S_ep"], "PER_ep": o["PER_ep"],
+                           "policy_dir": str(best.folder / "job" / o.get("policy_dir", "train"))}
+        if fb["logic"]:
+            texts["logic"] = "\n".join(d["text"] for d in fb["logic"])
+        b = best_record or {}
+        entry = RoundEntry(r, b.get("name"), b.get("code"), b.get("S_ep"), b.get("PER_ep"), texts, tuple(rlac_failed))
+        generated = [c for c in cands if c.reply is not None and c.reply["ok"]]
+        executable = [c for c in generated if c.screen is not None and c.screen["executable"]]
+        counts = {"candidates": len(cands), "generated": len(generated), "executable": len(executable),
+                  "rlac_checked": sum(1 for c in executable if c.screen["rlac"] is not None),
+                  "rlac_passed": sum(1 for c in executable if c.screen["rlac"] is not None and c.screen["rlac"]["passed"]),
+                  "trained": len(ok)}
+        return {"round": r, "complete": True, "best": best_record, "counts": counts, "feedback": fb,
+                "entry": entry.to_json(), "candidates": [self._candidate_summary(c) for c in cands]}
+
+    @staticmethod
+    def _candidate_summary(c: _Candidate) -> dict[str, Any]:
+        rep, s, o = c.reply, c.screen, c.outcome
+        return {"name": c.name,
+                "designer_ok": None if rep is None else rep["ok"],
+                "designer_error": None if rep is None or rep["ok"] else rep["error"],
+                "finish_reason": None if rep is None or not rep["ok"] else rep["finish_reason"],
+                "prompt_tokens": 0 if rep is None else rep["prompt_tokens"],
+                "completion_tokens": 0 if rep is None else rep["completion_tokens"],
+                "notes": [] if rep is None or not rep["ok"] else rep.get("notes", []),
+                "code": c.code,
+                "executable": None if s is None else s["executable"],
+                "screen_stage": None if s is None else s["stage"], "screen_reason": None if s is None else s["reason"],
+                "rlac_passed": None if s is None or s["rlac"] is None else s["rlac"]["passed"],
+                "rlac_margin": None if s is None or s["rlac"] is None else s["rlac"]["margin"],
+                "train_status": None if o is None else o["status"],
+                "train_error": None if o is None else o.get("error"),
+                "S_ep": None if o is None else o.get("S_ep"), "PER_ep": None if o is None else o.get("PER_ep"),
+                "train_wall_s": None if o is None else o.get("wall_s")}
+
+    # ---- the loop ------------------------------------------------------------------------------
+    def run(self) -> EvolutionResult:
+        evo = self.evo
+        n_rounds, per_round = evo.rounds + 1, evo.per_round
+        log.info("%s evolution: %d round(s) x %d candidate(s), designer %s", self.method.upper(), n_rounds,
+                 per_round, _designer_label(self.designer))
+        hist_path = self.out / "history.json"
+        if hist_path.is_file():
+            self.history = HistoryContext.from_json(_read(hist_path))
+        if self.method == "lere" and self.bank is None:
+            from lere.evolution.bank import collect_bank
+
+            self.bank = collect_bank(self.config, self.out / "bank", seed=self.seed, progress=self.progress)
+        status = "complete"
+        for r in range(n_rounds):
+            rdir = self.out / "rounds" / f"r{r}"
+            if (rdir / "round.json").is_file():
+                continue
+            cands = [_Candidate(c, self.candidate_name(r, c), rdir / f"c{c}") for c in range(per_round)]
+            finished = self.design(r, cands)
+            self.save_run_json("running")
+            self.screen(cands)
+            self.save_run_json("running")
+            self.train(cands)
+            record = self.summarize(r, cands)
+            self.history.append(RoundEntry.from_json(record["entry"]))
+            atomic_write_json(hist_path, self.history.to_json())
+            atomic_write_json(rdir / "round.json", record)
+            self.save_run_json("running")
+            b = record["best"]
+            log.info("round %d: %s", r, "nothing trained" if b is None else
+                     f"R_{r}* = {b['name']} (S_ep {b['S_ep']:.4g}, PER_ep {b['PER_ep']:.4g})")
+            if not finished:
+                status = "budget_exhausted"
+                break
+        result = self.result(status)
+        self.save_run_json(status)
+        atomic_write_json(self.out / "result.json", result.to_json())
+        atomic_write_text(self.out / "report.md", render_report(result))
+        if result.best_code is not None:
+            atomic_write_text(self.out / "R_opt.py", result.best_code)
+        return result
+
+    def result(self, status: str) -> EvolutionResult:
+        rounds = []
+        for rdir in sorted((self.out / "rounds").glob("r*"), key=lambda p: int(p.name[1:])):
+            if (rdir / "round.json").is_file():
+                rounds.append(_read(rdir / "round.json"))
+        opt = self.history.opt
+        best = None
+        if opt is not None:
+            best = next(r["best"] for r in rounds if r["round"] == opt.round_index)
+        totals = {k: sum(r["counts"][k] for r in rounds) for k in
+                  ("candidates", "generated", "executable", "rlac_checked", "rlac_passed", "trained")}
+        prompt = sum(c["prompt_tokens"] for r in rounds for c in r["candidates"])
+        completion = sum(c["completion_tokens"] for r in rounds for c in r["candidates"])
+        accounting = {
+            "designer": _designer_label(self.designer), "is_llm": self.designer.is_llm,
+            "llm_queries": self.budget.queries if self.designer.is_llm else 0,
+            "replies": totals["generated"], "prompt_tokens": prompt, "completion_tokens": completion,
+            "total_tokens": prompt + completion, **totals,
+            "executability_rate": totals["executable"] / totals["generated"] if totals["generated"] else None,
+            "rlac_pass_rate": totals["rlac_passed"] / totals["rlac_checked"] if totals["rlac_checked"] else None,
+            "wall_s": self.wall(),
+        }
+        return EvolutionResult(
+            method=self.method, out=self.out, designer=self.designer.name, is_llm=self.designer.is_llm,
+            best_name=None if best is None else best["name"], best_code=None if best is None else best["code"],
+            best_metrics={} if best is None else {"S_ep": best["S_ep"], "PER_ep": best["PER_ep"],
+                                                  "round": opt.round_index},
+            best_policy_dir=None if best is None else Path(best["policy_dir"]), rounds=rounds,
+            accounting=accounting, status=status)
+
+
+def render_report(result: EvolutionResult) -> str:
+    """A Markdown summary of a run: accounting, R_opt and the best reward per round."""
+    a = result.accounting
+
+    def pct(x: float | None) -> str:
+        return "n/a" if x is None else f"{100 * x:.1f}%"
+
+    lines = [f"# {result.method.upper()} reward evolution", "",
+             f"- designer: {a['designer']}", f"- status: {result.status}",
+             f"- LLM queries: {a['llm_queries']} (replies {a['replies']})",
+             f"- tokens: {a['prompt_tokens']} prompt + {a['completion_tokens']} completion = {a['total_tokens']}",
+             f"- executability rate: {pct(a['executability_rate'])} ({a['executable']}/{a['generated']})",
+             f"- RLAC pass rate: {pct(a['rlac_pass_rate'])} ({a['rlac_passed']}/{a['rlac_checked']})",
+             f"- candidates trained: {a['trained']}", f"- wall time: {a['wall_s']:.1f} s", ""]
+    lines += ["## Best reward per round", "", "| round | R_i* | S_ep [bit/s/Hz] | PER_ep |", "|---|---|---|---|"]
+    for r, b in zip(result.rounds, result.per_round_best):
+        name = "round 0 (initial)" if r["round"] == 0 else f"iter {r['round']}"
+        cells = ("-", "-", "-") if b is None else (b["name"], f"{b['S_ep']:.4g}", f"{b['PER_ep']:.4g}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines.append("")
+    if result.best_code is not None:
+        m = result.best_metrics
+        lines += [f"## R_opt = {result.best_name} (round {m['round']}; S_ep {m['S_ep']:.4g}, PER_ep {m['PER_ep']:.4g})",
+                  "", f"policy: `{result.best_policy_dir}`", "", "```python", result.best_code.rstrip(), "```", ""]
+    for r in result.rounds:
+        lines += [f"## Round {r['round']}", "", "| candidate | executable | RLAC | train | S_ep | PER_ep |",
+                  "|---|---|---|---|---|---|"]
+        for c in r["candidates"]:
+            rl = "-" if c["rlac_passed"] is None else ("pass" if c["rlac_passed"] else "fail")
+            ex = "-" if c["executable"] is None else ("yes" if c["executable"] else f"no ({c['screen_stage']})")
+            s = "-" if c["S_ep"] is None else f"{c['S_ep']:.4g}"
+            p = "-" if c["PER_ep"] is None else f"{c['PER_ep']:.4g}"
+            lines.append(f"| {c['name']} | {ex} | {rl} | {c['train_status'] or '-'} | {s} | {p} |")
+        lines.append("")
+        for kind in ("logic", "macro", "micro", "execution"):
+            text = r["entry"]["feedback"].get(kind)
+            if text:
+                lines += [f"<details><summary>{kind} feedback</summary>", "", "```text", text.rstrip(), "```",
+                          "", "</details>", ""]
+    return "\n".join(lines)
+
+
+def _start(config: LereConfig, out: Path, seed: int, resume: bool, designer: Designer | None, progress: bool,
+           trainer: str, method: str, bank: EpisodeBank | None) -> EvolutionResult:
+    if config.evolution.method != method:
+        config = dataclasses.replace(config, evolution=dataclasses.replace(config.evolution, method=method))
+    out = Path(out)
+    run_json = out / "run.json"
+    wall_before = 0.0
+    if run_json.is_file():
+        meta = _read(run_json)
+        if meta.get("format") != RUN_FORMAT:
+            raise ValueError(f"{run_json}: not an evolution run (format {meta.get('format')!r})")
+        if not resume:
+            raise FileExistsError(f"{str(out)!r} already holds an evolution run; pass resume=True (--resume) to "
+                                  "continue it or choose another --out")
+        stored = load_config(out / "config.toml")
+        if config_to_dict(stored) != config_to_dict(config):
+            raise ValueError(f"config differs from the one stored in {str(out / 'config.toml')!r}; resume with the "
+                             "same configuration (lere evolve --resume RUN reads the stored one)")
+        if meta["seed"] != seed:
+            raise ValueError(f"seed={seed} differs from the run's seed={meta['seed']}")
+        if meta.get("trainer", trainer) != trainer:
+            raise ValueError(f"trainer {trainer!r} differs from the run's {meta['trainer']!r}")
+        wall_before = float(meta.get("wall_s", 0.0))
+    elif out.is_dir() and any(out.iterdir()):
+        raise FileExistsError(f"{str(out)!r} is not empty and holds no evolution run; choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    save_config(config, out / "config.toml")
+    budget = Budget.for_config(config.evolution, out / "budget.json")
+    if designer is None:
+        designer = make_designer(config.evolution, budget, out / "llm")
+    run = _Run(config=config, out=out, seed=seed, designer=designer, budget=budget, progress=progress,
+               trainer=trainer, bank=bank, wall_before=wall_before)
+    run.save_run_json("running")
+    return run.run()
+
+
+def run_lere(config: LereConfig, out: str | Path, seed: int = 0, resume: bool = False,
+             designer: Designer | None = None, progress: bool = True, *, trainer: str = DEFAULT_TRAINER,
+             bank: EpisodeBank | None = None) -> EvolutionResult:
+    """LERE (Algorithm 2): I = ``evolution.iterations`` rounds after the initial one, C = ``candidates``.
+
+    ``designer`` overrides ``config.evolution.designer``; ``trainer`` ("module:function") replaces
+    MADDPG (tests); ``bank`` replaces the collected RLAC bank. The ablation switches are
+    ``config.evolution.macro / micro / logic / context``.
+    """
+    return _start(config, Path(out), seed, resume, designer, progress, trainer, "lere", bank)
+
+
+def run_eureka(config: LereConfig, out: str | Path, seed: int = 0, resume: bool = False,
+               designer: Designer | None = None, progress: bool = True, *,
+               trainer: str = DEFAULT_TRAINER) -> EvolutionResult:
+    """The EUREKA baseline: ``eureka_candidates`` (16) per round over 1 + ``eureka_iterations`` (5) rounds."""
+    return _start(config, Path(out), seed, resume, designer, progress, trainer, "eureka", None)

@@ -1,0 +1,53 @@
+"""Budgets of ``lere evolve --preset``: smoke (minutes on 2 cores), quick (a laptop) and paper.
+
+A preset overrides the scenario's episode length and Monte Carlo realizations, the MADDPG schedule
+and the evolution budget; physics and radio constants stay at their defaults. ``paper`` is the
+paper's loop (I = 3, C = 3; EUREKA 5 x 16, T = 100) with our training budget per candidate.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from lere.config import LereConfig, config_from_dict, config_to_dict
+
+__all__ = ["EVOLVE_PRESETS", "apply_evolve_preset"]
+
+EVOLVE_PRESETS: dict[str, dict[str, Any]] = {
+    "smoke": {
+        "scenario": {"episode_length": 8, "se_window": 2, "radio": {"realizations": 16, "eval_realizations": 16}},
+        "maddpg": {"hidden": [64, 64], "buffer_size": 2_000, "batch_size": 16, "warmup_steps": 8,
+                   "noise_decay_episodes": 2, "eval_every": 1, "eval_episodes": 1, "checkpoint_every": 1},
+        "evolution": {"iterations": 1, "candidates": 2, "eureka_iterations": 1, "eureka_candidates": 2,
+                      "train_episodes": 2, "eval_episodes": 1, "rlac_episodes_per_policy": 1, "micro_samples": 4,
+                      "job_timeout": 900.0},
+    },
+    "quick": {
+        "scenario": {"episode_length": 40, "se_window": 5, "radio": {"realizations": 64, "eval_realizations": 200}},
+        "maddpg": {"warmup_steps": 400, "noise_decay_episodes": 20, "eval_every": 5, "eval_episodes": 2,
+                   "checkpoint_every": 5},
+        "evolution": {"iterations": 3, "candidates": 3, "eureka_iterations": 2, "eureka_candidates": 4,
+                      "train_episodes": 30, "eval_episodes": 3, "rlac_episodes_per_policy": 2},
+    },
+    "paper": {
+        "maddpg": {"warmup_steps": 2_000, "noise_decay_episodes": 1_000, "eval_every": 50, "eval_episodes": 5,
+                   "checkpoint_every": 25},
+        "evolution": {"iterations": 3, "candidates": 3, "eureka_iterations": 5, "eureka_candidates": 16,
+                      "train_episodes": 1_500, "eval_episodes": 20, "rlac_episodes_per_policy": 4},
+    },
+}
+
+
+def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merge(out[key], value) if isinstance(value, Mapping) else value
+    return out
+
+
+def apply_evolve_preset(config: LereConfig, preset: str) -> LereConfig:
+    """``config`` with the preset's overrides."""
+    if preset not in EVOLVE_PRESETS:
+        raise ValueError(f"preset {preset!r} is unknown; valid: {sorted(EVOLVE_PRESETS)}")
+    return config_from_dict(LereConfig, _merge(config_to_dict(config), EVOLVE_PRESETS[preset]))
