@@ -20,6 +20,7 @@ import ast
 import builtins
 import math
 import re
+import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -42,7 +43,6 @@ FORBIDDEN_NAMES = frozenset({
     "classmethod", "staticmethod", "property", "id", "print", "BaseException", "SystemExit",
     "KeyboardInterrupt", "GeneratorExit",
 })
-# numpy / python entry points to files, raw memory, global state or introspection
 FORBIDDEN_ATTRS = frozenset({
     "load", "loads", "save", "savez", "savez_compressed", "savetxt", "loadtxt", "genfromtxt", "fromfile",
     "tofile", "fromregex", "memmap", "dump", "dumps", "ctypes", "ctypeslib", "lib", "f2py", "distutils",
@@ -51,7 +51,11 @@ FORBIDDEN_ATTRS = frozenset({
     "setflags", "flags", "gi_frame", "gi_code", "f_globals", "f_locals", "f_back", "f_builtins",
     "cr_frame", "tb_frame", "tb_next", "mro", "system", "popen", "exec", "eval", "compile", "open",
     "import_module", "getattr", "setattr",
-})
+}) | (frozenset(sys.stdlib_module_names) - frozenset({"array", "copy", "select", "trace", "signal"}))
+"""attribute names reward code may not touch; numpy's submodules expose stdlib modules (``builtins``,
+``subprocess``, ``operator``, ``inspect`` ...) as attributes, so every stdlib module name is banned except
+four numpy functions (``np.array``, ``arr.copy``, ``np.select``, ``np.trace``) and the record field
+``ctx.signal`` (no public numpy attribute chain leads to those modules; a test walks them all)"""
 _FORBIDDEN_NODES: dict[type, str] = {
     ast.ClassDef: "class definitions are not allowed",
     ast.Global: "'global' is not allowed (rewards are pure functions of the step record)",
@@ -191,18 +195,19 @@ def screen_static(text: Any) -> ScreenedCode:
     code = extract_code(text)
     try:
         tree = ast.parse(code, filename="<reward>")
+        compile(tree, "<reward>", "exec")  # compiling is not running; catches what only the compiler sees
     except SyntaxError as exc:
         raise RewardRejected("syntax", f"{exc.msg}", exc.lineno) from None
     except (ValueError, MemoryError, RecursionError) as exc:
         raise RewardRejected("syntax", f"the code cannot be parsed: {type(exc).__name__}") from None
+    for node in ast.walk(tree):
+        _check_node(node)
     for stmt in tree.body:
         is_docstring = isinstance(stmt, ast.Expr) and isinstance(stmt.value, ast.Constant)
         if not (is_docstring or isinstance(stmt, _TOP_LEVEL)):
             raise RewardRejected("static", f"top-level '{type(stmt).__name__}' statements are not allowed; the "
                                            "module may only import, assign constants and define functions",
                                  stmt.lineno)
-    for node in ast.walk(tree):
-        _check_node(node)
     weight_nodes = [s for s in tree.body if isinstance(s, ast.Assign)
                     and any(isinstance(t, ast.Name) and t.id == "WEIGHTS" for t in s.targets)]
     if not weight_nodes:
