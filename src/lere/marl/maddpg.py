@@ -138,12 +138,16 @@ class MADDPG:
         return {"n_agents": self.n_agents, "obs_dim": self.obs_dim, "action_dim": self.action_dim}
 
     def state_dict(self) -> dict[str, Any]:
-        """Networks, targets, optimizers, noise RNG, episode/update counters and the dimensions."""
-        return {"dims": self.dims(), "hidden": list(self.config.hidden), "seed": self.seed,
+        """Networks, targets, optimizers, noise RNG, episode/update counters and the dimensions.
+
+        A deep copy: ``Optimizer.load_state_dict`` keeps the given moment tensors by reference, so a
+        shallow state handed to another learner would make the two share their Adam moments.
+        """
+        return copy.deepcopy({"dims": self.dims(), "hidden": list(self.config.hidden), "seed": self.seed,
                 "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
                 "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
                 "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
-                "noise": self.noise.state_dict(), "episode": self.episode, "updates": self.updates}
+                "noise": self.noise.state_dict(), "episode": self.episode, "updates": self.updates})
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict`; a state for other dimensions or widths is a ValueError."""

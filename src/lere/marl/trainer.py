@@ -257,6 +257,20 @@ def _as_random_state(state: Any) -> tuple:
 # ----------------------------------------------------------------------------------------------
 # training
 # ----------------------------------------------------------------------------------------------
+def _stored_reward(run_dir: Path, meta: Mapping[str, Any]) -> Any:
+    """The reward a run was trained with: its name if built in, else its stored code."""
+    from lere.rewards import NAMED_REWARDS, get_reward, load_reward
+
+    name = meta["reward"]
+    if name in NAMED_REWARDS:
+        return get_reward(name)
+    path = run_dir / "reward.py"
+    if not path.is_file():
+        raise FileNotFoundError(f"run {str(run_dir)!r} used reward {name!r} without stored code (no reward.py); "
+                                "pass the reward object again")
+    return load_reward(path.read_text(encoding="utf-8"), name=name)
+
+
 def _episode_seed(seed: int, episode: int) -> int:
     """Env seed of training episode ``episode``: independent of the test seeds' small integers."""
     return int(np.random.SeedSequence([seed, 0x7EA1, episode]).generate_state(1, dtype=np.uint32)[0])
@@ -274,13 +288,13 @@ def _check_device(device: str) -> torch.device:
     return dev
 
 
-def train(config: LereConfig | None, reward: Any, motion: str = "fm", episodes: int | None = None, seed: int = 0,
+def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", episodes: int | None = None, seed: int = 0,
           out: str | Path | None = None, resume: bool = False, force: bool = False, progress: bool = True,
           device: str = "cpu", eval_seeds: Sequence[int] | None = None,
           callback: Callable[[dict[str, Any]], Any] | None = None, threads: int | None = 1) -> TrainResult:
     """Train MADDPG on ``UavCellFreeEnv(config.scenario, motion, reward)``.
 
-    ``reward``: a name, reward code text or a reward object. ``episodes`` defaults to
+    ``reward``: a name, reward code text or a reward object (None on resume: the run's own). ``episodes`` defaults to
     ``config.maddpg.episodes``. ``out=None`` keeps everything in memory. ``resume=True`` continues the
     run in ``out`` from its last checkpoint (``config`` may then be None; a given one must equal the
     stored one, as must ``motion``, ``seed`` and the reward code). ``eval_seeds`` overrides the
@@ -317,6 +331,11 @@ def train(config: LereConfig | None, reward: Any, motion: str = "fm", episodes: 
         raise ValueError("config must be a LereConfig (None is allowed only with resume=True)")
     if not isinstance(config, LereConfig):
         raise ValueError(f"config must be a LereConfig, got {type(config).__name__}")
+    if reward is None:
+        if not resume:
+            raise ValueError("reward must be a reward name, reward code text or a reward object "
+                             "(None is allowed only with resume=True)")
+        reward = _stored_reward(run_dir, meta)
     reward_obj = resolve_reward(reward)
     reward_name = str(getattr(reward_obj, "name", type(reward_obj).__name__))
     source = getattr(reward_obj, "source", None)
