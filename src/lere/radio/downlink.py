@@ -69,6 +69,8 @@ class ChannelStats:
     """(M,K,K) complex: E{v_ml^H g_mk} / sqrt(E||v_ml||^2), index [m, l, k]"""
     gain_var: np.ndarray
     """(M,K,K): Var{v_ml^H g_mk} / E||v_ml||^2, index [m, l, k]"""
+    gain_lkm: np.ndarray
+    """(K,K,M) complex: ``gain`` laid out [l, k, m] (contiguous) so one rho is a batched mat-vec"""
     noise_power: float
     """sigma^2 [W]"""
     prelog: float
@@ -271,7 +273,7 @@ def _statistics(uav: np.ndarray, ue: np.ndarray, params: RadioParams, realizatio
             distance=dist[b], elevation=elev[b], azimuth=azim[b], p_los=p_los[b], kappa=kappa[b], beta=beta[b],
             pilot=pilot[b].copy(), los_mean=gbar[s].copy(), nlos_cov=rtilde[s].copy(),
             error_cov=error_cov[s].copy(), precoder_norm=vnorm[s].copy(), gain=gain[s].copy(),
-            gain_var=gain_var[s].copy())
+            gain_var=gain_var[s].copy(), gain_lkm=np.ascontiguousarray(np.transpose(gain[s], (1, 2, 0))))
         out.append(ChannelStats(**arrays, noise_power=params.noise_power, prelog=params.prelog,
                                 max_power=params.max_power, realizations=int(realizations), precoder=precoder))
     return out
@@ -316,7 +318,7 @@ def downlink_terms(stats: ChannelStats, rho: np.ndarray) -> DownlinkTerms:
     """All terms of Eq. (dl_sinr) for the power allocation rho (M,K): p_mk^dl = rho_mk p_m."""
     rho = _check_rho(stats, rho)
     amp = np.sqrt(rho * stats.max_power)  # a_ml = sqrt(p_ml^dl)
-    coherent = np.einsum("ml,mlk->lk", amp, stats.gain)  # sum_m E{f_ml^H g_mk}
+    coherent = (stats.gain_lkm @ amp.T[:, :, None])[..., 0]  # sum_m E{f_ml^H g_mk}, (l, k)
     coherent_power = coherent.real ** 2 + coherent.imag ** 2
     spread = np.einsum("ml,mlk->lk", amp * amp, stats.gain_var)  # sum_m Var{f_ml^H g_mk}
     signal = np.diagonal(coherent_power).copy()
