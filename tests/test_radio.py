@@ -23,7 +23,7 @@ from lere.radio import (
     local_scattering,
     steering_vector,
 )
-from lere.radio.estimation import los_mean, sample_channels, sample_estimates
+from lere.radio.estimation import sample_channels, sample_estimates
 
 ANCHOR_UAV = np.array([(250, 250, 100), (750, 250, 100), (250, 750, 100), (750, 750, 100)], float)
 

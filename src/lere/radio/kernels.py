@@ -8,8 +8,8 @@ Array code only (STYLE habit 3). The readable numpy form, used as the reference 
     x = v^H ghat                                                           # x[a, r, l, k]
     mean += x.sum(r);  power += |x|^2.sum(r);  outer[a, l] += sum_r v_l v_l^H
 
-Here ``mix[a, k] = sqrt(1/2) estimator[a, k] @ psi_sqrt[a, w_k]`` maps the white draw of UE k's pilot straight
-to its estimate. Both precoders have the form v_l = W ghat_l with W Hermitian (MR: W = I; L-MMSE:
+Here ``mix[a, k] = sqrt(1/2) estimator[a, k] @ psi_sqrt[a, w_k]`` maps the white draw of UE k's
+pilot straight to its estimate. Both precoders have the form v_l = W ghat_l with W Hermitian (MR: W = I; L-MMSE:
 W = p Z^{-1}), so x = ghat^H W ghat is Hermitian and only its upper triangle is computed. Fusing
 the steps keeps every per-realization matrix in cache and avoids numpy's per-matrix overhead on
 tiny solves; running the inner loops over a block of realizations makes them SIMD lanes.
