@@ -302,3 +302,25 @@ def local_terms(ctx):
     rec = with_fields(base_record(), se_mean=60.0)
     with pytest.raises(RewardEvaluationError, match="'inv' is not finite"):
         reward.evaluate(rec)
+
+
+def test_reward_pickles_for_worker_processes() -> None:
+    import pickle
+
+    reward = get_reward("lere_r3")
+    back = pickle.loads(pickle.dumps(reward))
+    assert back.name == "lere_r3" and back.source == reward.source and back.weights == reward.weights
+    rec = base_record(seed=6)
+    np.testing.assert_array_equal(back.evaluate(rec).total, reward.evaluate(rec).total)
+
+
+def test_describe_context_lists_every_name() -> None:
+    from lere.rewards import describe_context
+
+    text = describe_context()
+    for f in dataclasses.fields(StepRecord):
+        assert f"- ctx.{f.name}: " in text
+        assert f"- ctx.{f.name}: \n" not in text  # every field has its docstring
+    for name in COMPONENT_NAMES:
+        assert f"- ctx.c.{name}: " in text
+    assert "eta_F = 2.0" in text

@@ -20,7 +20,7 @@ from lere.rewards.components import (
     ETA_V,
     POSITION_ERROR_SCALE,
 )
-from lere.rewards.context import COMPONENT_NAMES, ComponentLibrary, RewardContext
+from lere.rewards.context import COMPONENT_NAMES, ComponentLibrary, RewardContext, describe_context
 from lere.rewards.hybrid import EpisodeScores, HybridReward, RewardBreakdown, RewardEvaluationError
 from lere.rewards.library import NAMED_REWARDS, REWARD_ALIASES, get_reward
 from lere.rewards.loader import DEFAULT_MEMORY_MB, DEFAULT_TIMEOUT_S, default_check_records, load_reward
@@ -29,7 +29,7 @@ from lere.rewards.synthetic import synthetic_records
 
 __all__ = [
     "HybridReward", "RewardBreakdown", "EpisodeScores", "RewardEvaluationError", "RewardRejected", "STAGES",
-    "RewardContext", "ComponentLibrary", "COMPONENT_NAMES", "load_reward", "default_check_records",
+    "RewardContext", "ComponentLibrary", "COMPONENT_NAMES", "describe_context", "load_reward", "default_check_records",
     "DEFAULT_TIMEOUT_S", "DEFAULT_MEMORY_MB", "NAMED_REWARDS", "REWARD_ALIASES", "get_reward",
     "synthetic_records", "ETA_F", "ETA_V", "ETA_THETA", "EPS_CHI", "EPS_SHARE", "BOUNDARY_MARGIN",
     "BARRIER_FRACTION", "POSITION_ERROR_SCALE",

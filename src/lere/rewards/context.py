@@ -8,6 +8,8 @@
 
 from __future__ import annotations
 
+import ast
+import inspect
 from collections.abc import Mapping
 from typing import Any
 
@@ -16,7 +18,7 @@ import numpy as np
 from lere.env.record import STEP_ARRAY_FIELDS, StepRecord
 from lere.rewards import components as _c
 
-__all__ = ["RewardContext", "ComponentLibrary", "COMPONENT_NAMES"]
+__all__ = ["RewardContext", "ComponentLibrary", "COMPONENT_NAMES", "describe_context"]
 
 _SCALAR_FIELDS = ("noise_power", "d_min", "max_speed", "se_mean")
 
@@ -173,3 +175,27 @@ class RewardContext:
 
     def __repr__(self) -> str:
         return f"RewardContext(t={self.__dict__.get('t')}, M={self.M}, K={self.K})"
+
+
+def _field_docs() -> dict[str, str]:
+    """StepRecord's attribute docstrings (the string under each field), read from its source."""
+    tree = ast.parse(inspect.getsource(StepRecord))
+    body = tree.body[0].body
+    docs: dict[str, str] = {}
+    for stmt, nxt in zip(body, body[1:]):
+        if (isinstance(stmt, ast.AnnAssign) and isinstance(stmt.target, ast.Name) and isinstance(nxt, ast.Expr)
+                and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
+            docs[stmt.target.id] = " ".join(nxt.value.value.split())
+    return docs
+
+
+def describe_context() -> str:
+    """The reward-code interface as text (for prompts and users): ``ctx`` fields and ``ctx.c`` components."""
+    docs = _field_docs()
+    lines = ["ctx fields (read-only; M = ctx.M UAVs, K = ctx.K UEs):"]
+    lines += [f"- ctx.{name}: {docs.get(name, '')}" for name in ("t", "n_slots", *STEP_ARRAY_FIELDS)]
+    lines += ["- ctx.M, ctx.K: numbers of UAVs and UEs", "", "ctx.c components (computed once per step):"]
+    lines += [f"- ctx.c.{name}: {getattr(ComponentLibrary, name).__doc__}" for name in COMPONENT_NAMES]
+    lines += ["", f"shaping constants: eta_F = {_c.ETA_F}, eta_v = {_c.ETA_V}, eta_theta = {_c.ETA_THETA}, "
+              "v_max = ctx.max_speed; penalties are magnitudes (>= 0), the weights carry the sign."]
+    return "\n".join(lines) + "\n"

@@ -17,7 +17,7 @@ import numpy as np
 
 from lere.env.record import EpisodeRecord, StepRecord
 from lere.rewards.context import RewardContext
-from lere.rewards.screening import RewardRejected, check_terms
+from lere.rewards.screening import RewardRejected, check_terms, exec_restricted, screen_static
 
 __all__ = ["HybridReward", "RewardBreakdown", "EpisodeScores", "RewardEvaluationError"]
 
@@ -104,6 +104,10 @@ class HybridReward:
         """read-only {'global': {name: wg}, 'local': {name: wl}}"""
         return self._weights
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Functions made by exec do not pickle; a worker process rebuilds them from the screened source.
+        return (_restore, (self._name, self._source))
+
     def __repr__(self) -> str:
         return f"HybridReward({self._name!r}, global={dict(self._wg)}, local={dict(self._wl)})"
 
@@ -156,3 +160,10 @@ class HybridReward:
     def episode_return(self, episode: EpisodeRecord) -> float:
         """The cooperative return G(tau|R) = 1/M sum_m sum_t r_m[t] of Eq. (RLAC)."""
         return self.score_episode(episode).cooperative_return
+
+
+def _restore(name: str, source: str) -> HybridReward:
+    """Unpickling: re-run the static stages (cheap) and the restricted execution of already-screened code."""
+    screened = screen_static(source)
+    global_fn, local_fn = exec_restricted(screened.code)
+    return HybridReward(name, screened.code, screened.weights, global_fn, local_fn)
