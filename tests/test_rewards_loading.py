@@ -249,3 +249,19 @@ def test_rejection_is_picklable_and_descriptive() -> None:
     assert "line 3" in str(back) and "static" in str(back)
     with pytest.raises(ValueError, match="stage must be one of"):
         RewardRejected("bogus", "x")
+
+
+def test_mutation_is_caught_inside_the_child() -> None:
+    code = variant('ctx.se[0] = 99.0\nreturn {"S": 0.0}')
+    with pytest.raises(RewardRejected) as info:
+        load_reward(code)
+    assert info.value.stage == "runtime" and "in-process" not in info.value.reason
+
+
+@pytest.mark.slow
+def test_long_c_level_computation_hits_the_cpu_limit() -> None:
+    """A single long BLAS call never returns to the interpreter's timer; RLIMIT_CPU ends it."""
+    code = variant('x = np.ones((5000, 5000))\ny = x @ x @ x @ x\nreturn {"S": float(y[0, 0])}')
+    with pytest.raises(RewardRejected) as info:
+        load_reward(code, timeout_s=1.0, memory_mb=1024)
+    assert info.value.stage == "timeout"

@@ -68,6 +68,9 @@ def _run(payload: dict[str, Any]) -> dict[str, Any]:
     try:
         global_fn, local_fn = exec_restricted(payload["code"])
         for i, fields in enumerate(payload["records"]):
+            for value in fields.values():
+                if isinstance(value, np.ndarray):
+                    value.setflags(write=False)  # unpickled arrays are writable; the records are not
             ctx = RewardContext(fields)
             with np.errstate(all="ignore"):
                 g = global_fn(ctx)
