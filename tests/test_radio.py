@@ -499,3 +499,29 @@ def test_compiled_kernel_matches_numpy_reference(name):
     np.testing.assert_allclose(np.triu(power), np.triu(ref_power), atol=1e-10 * np.abs(ref_power).max())
     np.testing.assert_allclose(np.tril(outer), np.tril(ref_outer), atol=1e-10 * np.abs(ref_outer).max())
     np.testing.assert_allclose(ref_mean, np.conj(np.swapaxes(ref_mean, -1, -2)), atol=1e-10 * scale)  # Hermitian x
+
+
+def test_lmmse_engine_matches_brute_force_monte_carlo():
+    """Engine (error integrated out, cross-AP terms factored) vs plain sample means over physical draws."""
+    from lere.radio.precoding import PRECODERS
+
+    params, uav, ue = _small_system(n=4, k=5, tau=2, m=3, seed=12)
+    stats = channel_statistics(uav, ue, params, 40000, np.random.default_rng(0))
+    rho = np.random.default_rng(1).dirichlet(np.ones(5), size=3)
+    tau, p, sigma2 = params.n_pilots, params.ul_power, params.noise_power
+    pilot = np.broadcast_to(stats.pilot, stats.beta.shape).copy()
+    _, est, cov = estimator_matrices(stats.nlos_cov, pilot, tau, p, sigma2)
+    lam, vec = np.linalg.eigh(stats.nlos_cov)
+    sqrt_r = (vec * np.sqrt(np.clip(lam, 0, None))[..., None, :]) @ np.conj(np.swapaxes(vec, -1, -2))
+    g, ghat = sample_channels(np.random.default_rng(2), stats.los_mean, sqrt_r, est, pilot, tau, p, sigma2, 40000)
+    v = PRECODERS["lmmse"](ghat, p * cov.sum(axis=1) + sigma2 * np.eye(4), p)
+    eta = np.sqrt(rho * params.max_power / np.mean(np.sum(np.abs(v) ** 2, axis=2), axis=1))  # (M, K)
+    x = np.einsum("ml,mrnl,mrnk->rlk", eta, v.conj(), g)  # sum_m f_ml^H g_mk per realization
+    signal = np.abs(np.diagonal(x.mean(axis=0))) ** 2
+    second = np.mean(np.abs(x) ** 2, axis=0)
+    interference = second.sum(axis=0) - np.diag(second)
+    sinr = signal / (second.sum(axis=0) - signal + sigma2)
+    d = downlink_terms(stats, rho)
+    np.testing.assert_allclose(d.signal, signal, rtol=0.03)
+    np.testing.assert_allclose(d.interference, interference, rtol=0.04)
+    np.testing.assert_allclose(d.se, params.prelog * np.log2(1 + sinr), rtol=0.02, atol=0.01)
