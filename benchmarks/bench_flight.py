@@ -32,19 +32,22 @@ def _case(b: int, params: FlightParams, seed: int = 0):
     return state, q_tgt
 
 
-def _time(fn, min_time: float, max_reps: int) -> float:
-    """Median seconds per call over repetitions filling about ``min_time``."""
+def _time(fn, min_time: float, max_reps: int) -> tuple[float, float]:
+    """Seconds per call: (median wall time, mean CPU time of this process) over repetitions filling
+    about ``min_time``. On a shared machine the CPU time is the kernel's own cost; wall time also
+    counts the time other processes held the core."""
     fn()
     t0 = time.perf_counter()
     fn()
     one = time.perf_counter() - t0
     reps = int(max(3, min(max_reps, min_time / max(one, 1e-9))))
     times = []
+    c0 = time.process_time()
     for _ in range(reps):
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
-    return float(np.median(times))
+    return float(np.median(times)), (time.process_time() - c0) / reps
 
 
 def _fresh_compile_seconds() -> float:
@@ -79,18 +82,23 @@ def main(argv: list[str] | None = None) -> int:
 
     min_time = 0.2 if args.quick else 1.0
     print(f"\nN_f = {n} steps of h = {params.step_size} s per slot, no disturbance")
-    print(f"{'B':>6} {'compiled [UAV-steps/s]':>24} {'numpy ref [UAV-steps/s]':>24} {'ratio':>8}")
+    print("rates in UAV-steps/s from wall time (CPU time of this process in brackets)")
+    print(f"{'B':>6} {'compiled':>26} {'numpy reference':>26} {'ratio':>16}")
     for b in (1, 4, 64, 4096):
         state, q_tgt = _case(b, params)
-        t_fast = _time(lambda: execute_fm(state, q_tgt, params), min_time, 2000)
+        w_fast, c_fast = _time(lambda: execute_fm(state, q_tgt, params), min_time, 2000)
         # The reference is slow: time a shorter slot at large B and scale per step.
         n_ref = n if (b <= 64 or not args.quick) else 120
-        t_ref = _time(lambda: execute_fm_reference(state, q_tgt, params, n_steps=n_ref), min_time, 3) * n / n_ref
-        print(f"{b:>6} {b * n / t_fast:>24.3e} {b * n / t_ref:>24.3e} {t_ref / t_fast:>8.1f}")
+        w_ref, c_ref = (t * n / n_ref for t in
+                        _time(lambda: execute_fm_reference(state, q_tgt, params, n_steps=n_ref), min_time, 3))
+        fast = f"{b * n / w_fast:.3e} [{b * n / c_fast:.3e}]"
+        slow = f"{b * n / w_ref:.3e} [{b * n / c_ref:.3e}]"
+        ratio = f"{w_ref / w_fast:.1f} [{c_ref / c_fast:.1f}]"
+        print(f"{b:>6} {fast:>26} {slow:>26} {ratio:>16}")
         if b == 4:
-            slot = (t_fast, t_ref)
-    print(f"\none 4-UAV slot (4 x {n} steps): compiled {slot[0] * 1e3:.3f} ms, numpy ref {slot[1] * 1e3:.1f} ms, "
-          f"ratio {slot[1] / slot[0]:.0f}")
+            slot = (w_fast, c_fast, w_ref)
+    print(f"\none 4-UAV slot (4 x {n} steps): compiled {slot[0] * 1e3:.3f} ms wall [{slot[1] * 1e3:.3f} ms CPU], "
+          f"numpy reference {slot[2] * 1e3:.1f} ms, ratio {slot[2] / slot[0]:.0f}")
     print("targets: >= 5e6 UAV-steps/s at B >= 64; 4-UAV slot <= 1.5 ms")
     return 0
 
