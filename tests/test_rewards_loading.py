@@ -6,6 +6,8 @@ import textwrap
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from lere.rewards import (
     STAGES,
@@ -265,3 +267,14 @@ def test_long_c_level_computation_hits_the_cpu_limit() -> None:
     with pytest.raises(RewardRejected) as info:
         load_reward(code, timeout_s=1.0, memory_mb=1024)
     assert info.value.stage == "timeout"
+
+
+@settings(max_examples=200, deadline=None)
+@given(text=st.text(max_size=300) | st.sampled_from(GOOD.splitlines()).map(lambda line: HEAD + line))
+def test_arbitrary_text_never_escapes_as_another_exception(text: str) -> None:
+    try:
+        load_reward(text, timeout_s=1.0)
+    except RewardRejected as exc:
+        assert exc.stage in STAGES and exc.reason
+    else:  # pragma: no cover - random text that is a valid reward would be a remarkable draw
+        pytest.fail("random text was accepted as a reward")

@@ -53,14 +53,19 @@ def _set_limits(memory_mb: float, timeout_s: float) -> None:
         import resource
     except ImportError:  # not POSIX: only the parent's wall-clock kill applies
         return
+    def lower(limit: int, soft: int, hard: int) -> None:
+        _, old_hard = resource.getrlimit(limit)
+        if old_hard != resource.RLIM_INFINITY:  # never ask for more than an outer ulimit allows
+            soft, hard = min(soft, old_hard), min(hard, old_hard)
+        resource.setrlimit(limit, (soft, hard))
+
     size = _vm_size_bytes()
     if size is not None:
         cap = size + int(memory_mb * 2**20)
-        resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
+        lower(resource.RLIMIT_AS, cap, cap)
     used = resource.getrusage(resource.RUSAGE_SELF)
-    cpu_now = used.ru_utime + used.ru_stime
-    soft = int(math.ceil(cpu_now + timeout_s)) + 2
-    resource.setrlimit(resource.RLIMIT_CPU, (soft, soft + 2))
+    cpu_soft = int(math.ceil(used.ru_utime + used.ru_stime + timeout_s)) + 2
+    lower(resource.RLIMIT_CPU, cpu_soft, cpu_soft + 2)
 
 
 def _run(payload: dict[str, Any]) -> dict[str, Any]:

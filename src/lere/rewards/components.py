@@ -50,13 +50,16 @@ BOUNDARY_MARGIN: float = 1.0
 """[m] the hard boundary penalty fires within this distance of a face of Q (or outside Q)"""
 BARRIER_FRACTION: float = 0.05
 """width of the barrier band as a fraction of each axis extent of Q (50 m in x, y; 7.5 m in z)"""
+_LN10 = math.log(10.0)
+
 POSITION_ERROR_SCALE: float = 10.0
 """[m] the Human position-error penalty counts ||q_act - q_tgt|| in units of this length"""
 
 
 def se_mean(rec: Any) -> float:
     """S^dl (bar): the average downlink SE over the K UEs [bit/s/Hz] (Eq. P1a objective)."""
-    return float(np.mean(rec.se))
+    se = np.asarray(rec.se)
+    return float(se.sum()) / se.shape[0]
 
 
 def interference_penalty(rec: Any) -> float:
@@ -64,7 +67,8 @@ def interference_penalty(rec: Any) -> float:
 
     I_k is normalised by the noise power sigma^2 (interference-to-noise ratio), see the module docstring.
     """
-    return float(np.mean(np.log10(1.0 + np.asarray(rec.interference) / rec.noise_power)))
+    x = np.asarray(rec.interference)
+    return float(np.log1p(x / rec.noise_power).sum()) / (x.shape[0] * _LN10)
 
 
 def effective_interference_mean(rec: Any) -> float:
@@ -74,7 +78,8 @@ def effective_interference_mean(rec: Any) -> float:
 
 def effective_interference_penalty(rec: Any) -> float:
     """EUREKA's I^dl penalty on a usable scale: (1/K) sum_k log10(1 + I_k^dl / sigma^2)."""
-    return float(np.mean(np.log10(1.0 + np.asarray(rec.total_interference) / rec.noise_power)))
+    x = np.asarray(rec.total_interference)
+    return float(np.log1p(x / rec.noise_power).sum()) / (x.shape[0] * _LN10)
 
 
 def beta_bar(rec: Any) -> float:
@@ -92,8 +97,8 @@ def chi(rec: Any, eps: float = EPS_CHI) -> np.ndarray:
 
     The products are taken in units of sigma^2 so that eps is a relative guard, not a distortion.
     """
-    g = np.asarray(rec.p_dl) * np.asarray(rec.beta) / rec.noise_power
-    return g / (g.sum(axis=0) + eps)
+    g = np.asarray(rec.p_dl) * np.asarray(rec.beta)
+    return g / (g.sum(axis=0) + eps * rec.noise_power)  # = (g/sigma^2) / (sum g/sigma^2 + eps)
 
 
 def local_se_share(rec: Any, chi_mk: np.ndarray | None = None, eps: float = EPS_SHARE) -> np.ndarray:
@@ -114,8 +119,10 @@ def coupled_flight_penalty(rec: Any, eta_v: float = ETA_V, eta_theta: float = ET
     ||v_m|| is the speed at the end of the slot, v_max the record's ``max_speed``, theta_v the angle
     between the start velocity and the commanded direction.
     """
-    return np.asarray(rec.per) * (1.0 + eta_v * np.asarray(rec.speed) / rec.max_speed
-                                  + eta_theta * (1.0 - np.asarray(rec.cos_theta_v)))
+    # 1 + eta_v s / v_max + eta_theta (1 - cos), with fewer temporaries
+    shaping = (eta_v / rec.max_speed) * np.asarray(rec.speed) - eta_theta * np.asarray(rec.cos_theta_v)
+    shaping += 1.0 + eta_theta
+    return np.asarray(rec.per) * shaping
 
 
 def exec_se_share(rec: Any, share: np.ndarray | None = None, p_cf: np.ndarray | None = None,
@@ -137,9 +144,12 @@ def barrier_penalty(rec: Any, fraction: float = BARRIER_FRACTION) -> np.ndarray:
     0 in the interior, 1 on a face, growing quadratically (and staying finite) outside Q, so an FM
     overshoot beyond the face is penalised smoothly instead of with a log barrier's infinity.
     """
-    width = np.repeat((np.asarray(rec.region_high) - np.asarray(rec.region_low)) * fraction, 2)
-    ramp = np.maximum(0.0, 1.0 - np.asarray(rec.boundary_distance) / width)
-    return np.sum(ramp * ramp, axis=1)
+    width = (np.asarray(rec.region_high) - np.asarray(rec.region_low)) * fraction
+    bd = np.asarray(rec.boundary_distance)
+    ramp = 1.0 - bd.reshape(bd.shape[0], 3, 2) / width[:, None]  # faces (lo, hi) per axis
+    np.maximum(ramp, 0.0, out=ramp)
+    ramp *= ramp
+    return ramp.sum(axis=(1, 2))
 
 
 def collision_penalty(rec: Any) -> np.ndarray:
@@ -148,7 +158,7 @@ def collision_penalty(rec: Any) -> np.ndarray:
     Counts every neighbour violating Eq. (P1d) and grows with the depth of the violation.
     """
     d = np.asarray(rec.pair_distance) / rec.d_min
-    return np.sum(np.where(d < 1.0, 2.0 - d, 0.0), axis=1)
+    return np.where(d < 1.0, 2.0 - d, 0.0).sum(axis=1)
 
 
 def collision_indicator(rec: Any) -> np.ndarray:

@@ -75,7 +75,7 @@ def _run_child(code: str, weights: dict, records: Sequence[StepRecord], timeout_
             raise RewardRejected("timeout", f"the reward did not finish within {timeout_s} s (killed)") from None
         if not result_path.is_file():
             stderr = proc.stderr.decode("utf-8", "replace")
-            if proc.returncode in (-9, -24) or "SIGXCPU" in stderr:  # RLIMIT_CPU: SIGXCPU / SIGKILL
+            if proc.returncode in (-9, -24):  # RLIMIT_CPU: SIGXCPU at the soft limit, SIGKILL at the hard one
                 raise RewardRejected("timeout", f"the reward exceeded its CPU-time limit ({timeout_s} s)")
             if "MemoryError" in stderr:
                 raise RewardRejected("memory", f"the reward exceeded the {memory_mb} MB memory limit")
