@@ -13,7 +13,6 @@ from lere.rewards import (
     STAGES,
     HybridReward,
     RewardRejected,
-    get_reward,
     load_reward,
     synthetic_records,
 )
@@ -169,7 +168,7 @@ def test_good_code_with_helpers_loads_and_scores() -> None:
 
 
 def test_fenced_markdown_is_extracted() -> None:
-    text = "Here is the reward:\n```python\n" + GOOD + "```\nIt balances SE and error."
+    text = "Here is the reward:\n```python3\n" + GOOD + "```\nIt balances SE and error.\n```text\nnot code\n```"
     assert load_reward(text).weights["local"]["share"] == 2.0
 
 

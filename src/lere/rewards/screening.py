@@ -107,7 +107,7 @@ def extract_code(text: Any) -> str:
     if not isinstance(text, str):
         raise RewardRejected("extract", f"reward code must be a string, got {type(text).__name__}")
     if "```" in text:
-        blocks = [body for lang, body in _FENCE.findall(text) if lang.lower() in ("", "python", "py")]
+        blocks = [body for lang, body in _FENCE.findall(text) if lang.lower() in ("", "python", "python3", "py")]
         if len(blocks) != 1:
             raise RewardRejected("extract", f"expected exactly one fenced python code block, found {len(blocks)}")
         text = blocks[0]
