@@ -120,6 +120,7 @@ CORPUS = [
     ("swallowing_loop", variant('while True:\n    try:\n        x = 1\n    except Exception:\n        pass'),
      "timeout", None, "within"),
     ("huge_allocation", variant('x = np.ones(10**10)\nreturn {"S": float(x[0])}'), "memory", 6, "memory"),
+    ("over_the_limit", variant('x = np.ones(6 * 10**7)\nreturn {"S": float(x[0])}'), "memory", 6, "256"),
     ("huge_list", variant('x = [0.0] * (10**10)\nreturn {"S": 0.0}'), "memory", 6, "memory"),
     ("nan_global", variant('return {"S": float("nan")}'), "output", None, "not finite"),
     ("inf_local", variant(local_body='return {"P": ctx.per / 0.0 + np.inf}'), "output", None, "non-finite"),

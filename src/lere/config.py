@@ -290,6 +290,8 @@ class MaddpgConfig:
     noise_std_end: float = param(0.05, "final Gaussian exploration std", 0.0, None)
     noise_decay_episodes: int = param(200, "episodes of linear decay from start to end std", 1, None)
     grad_clip: float = param(1.0, "gradient-norm clip for actor and critic", 0.0, None, lo_open=True)
+    actor_preact_reg: float = param(1e-3, "L2 weight on the actor's pre-tanh output in the actor loss (the "
+                                    "original MADDPG code's regulariser; keeps tanh out of saturation)", 0.0, None)
     eval_every: int = param(10, "episodes between periodic evaluations", 1, None)
     eval_episodes: int = param(3, "episodes per periodic evaluation (fixed test seeds)", 1, None)
     checkpoint_every: int = param(10, "episodes between checkpoints", 1, None)

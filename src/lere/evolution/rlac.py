@@ -45,7 +45,8 @@ class EpisodeBank:
             raise ValueError(f"well_fraction must be in (0, 0.5], got {well_fraction!r}")
         s = np.array([float(ep.meta["S_ep"]) for ep in self.episodes])
         order = np.argsort(-s, kind="stable")
-        n = max(1, int(round(well_fraction * len(s))))
+        # capped at half the bank so that T_well and T_poor never share an episode
+        n = max(1, min(len(s) // 2, int(round(well_fraction * len(s)))))
         return [int(i) for i in order[:n]], [int(i) for i in order[::-1][:n]]
 
     def check_steps(self, per_episode: int = 1) -> list[StepRecord]:

@@ -19,7 +19,7 @@ def _kmeans_ppa(ctx: ReproContext, n_antennas: int) -> dict[str, float]:
 
     scenario = ctx.config(n_antennas=n_antennas).scenario
     return {motion: float(np.mean(evaluate(POLICIES["kmeans-ppa"](), scenario, motion=motion,
-                                           episodes=ctx.preset.eval_episodes, seed=10_000 + ctx.seed).s_ep))
+                                           episodes=ctx.preset.eval_episodes, seed=10_000 + ctx.seed).S_ep))
             for motion in ("im", "fm")}
 
 

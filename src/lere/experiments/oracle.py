@@ -96,10 +96,10 @@ def _policy_scores(ctx: ReproContext, seeds: list[int]) -> dict[str, list[float]
     for method in METHOD_REWARDS:
         job = jobs[(method, "fm", ctx.preset.seeds[0])]
         _, agent, _ = load_run(job.directory(ctx.jobs_root) / "train")
-        scores[f"{method}-FM"] = [float(evaluate(agent.policy(), scenario, motion="fm", episodes=1, seed=s).s_ep[0])
+        scores[f"{method}-FM"] = [float(evaluate(agent.policy(), scenario, motion="fm", episodes=1, seed=s).S_ep[0])
                                   for s in seeds]
     for name, label in (("kmeans-ppa", "K-means-PPA"), ("random", "Random"), ("hover", "Hover")):
-        scores[label] = [float(evaluate(POLICIES[name](), scenario, motion="fm", episodes=1, seed=s).s_ep[0])
+        scores[label] = [float(evaluate(POLICIES[name](), scenario, motion="fm", episodes=1, seed=s).S_ep[0])
                          for s in seeds]
     return scores
 
@@ -116,7 +116,7 @@ def run(ctx: ReproContext) -> ExperimentOutput:
         start = time.perf_counter()
         targets, _, _, n = search_layout(ctx, seed)
         # Re-score the winner through the same evaluation path (and realizations) as every policy.
-        oracle.append(float(evaluate(TargetPolicy(targets), scenario, motion="fm", episodes=1, seed=seed).s_ep[0]))
+        oracle.append(float(evaluate(TargetPolicy(targets), scenario, motion="fm", episodes=1, seed=seed).S_ep[0]))
         evals.append(n)
         seconds.append(time.perf_counter() - start)
     scores = _policy_scores(ctx, seeds)

@@ -53,7 +53,7 @@ def format_cell(value: Any) -> str:
 
 
 def _md_table(table: Table) -> str:
-    head = "| " + " | ".join(table.columns) + " |"
+    head = "| " + " | ".join(c.replace("|", "\\|") for c in table.columns) + " |"
     sep = "|" + "|".join("---" for _ in table.columns) + "|"
     body = ["| " + " | ".join(format_cell(v).replace("|", "\\|") for v in row) + " |" for row in table.rows]
     return "\n".join([f"*{table.caption}*", "", head, sep, *body])
@@ -85,7 +85,7 @@ def write_report(out: Path, outputs: Sequence[ExperimentOutput], header: dict[st
         md += [f"> {note}" for note in exp.notes]
     md += ["", "## Provenance", "", "| item | value |", "|---|---|"]
     md += [f"| {k} | {v} |" for k, v in header["environment"].items()]
-    md += ["", "### Configuration (base, before preset scaling)", "", "```toml", header["config_toml"].rstrip(), "```",
+    md += ["", "### Configuration (base) and the preset that scales it", "", "```toml", header["config_toml"].rstrip(), "```",
            ""]
     md_path = out / "report.md"
     atomic_write_text(md_path, "\n".join(md) + "\n")

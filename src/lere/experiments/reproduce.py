@@ -91,6 +91,14 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str)
     return lines
 
 
+def _preset_dict(budget) -> dict:
+    """The preset as TOML-friendly data (tuples of pairs become lists of lists)."""
+    import dataclasses
+
+    return {k: [list(v) if isinstance(v, tuple) else v for v in val] if isinstance(val, tuple) else val
+            for k, val in dataclasses.asdict(budget).items()}
+
+
 def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: Sequence[str] | None = None,
               config: LereConfig | None = None, seed: int = 0, progress: bool = True,
               force: bool = False) -> dict[str, ExperimentOutput]:
@@ -133,7 +141,13 @@ def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: 
     header = {"title": "LERE reproduction report", "label": label, "preset": preset, "seed": seed,
               "designer": base.evolution.designer + (" (not an LLM)" if base.evolution.designer == "offline" else ""),
               "started": started, "total_wall_time_s": sum(o.wall_time_s for o in outputs.values()),
-              "environment": environment_info(), "config_toml": tomli_w.dumps(config_to_dict(base))}
-    ordered = [outputs[k] for k in selected]
+              "environment": environment_info(),
+              "config_toml": tomli_w.dumps({**config_to_dict(base), "preset": _preset_dict(budget)})}
+    # The report covers every finished experiment in the folder, so pieces run with --only add up.
+    for key in EXPERIMENTS:
+        path = out / "experiments" / f"{key}.json"
+        if key not in outputs and path.is_file():
+            outputs[key] = ExperimentOutput.load(path)
+    ordered = [outputs[k] for k in EXPERIMENTS if k in outputs]
     write_report(out, ordered, header, discussion(outputs, preset, base.evolution.designer))
     return outputs

@@ -83,7 +83,7 @@ def _run_one(job: TrainJob, run_dir: str) -> dict[str, Any]:
         keep = motion == "fm"  # the first FM test episode feeds the trajectory figures
         ev = evaluate(policy, job.config.scenario, motion=motion, episodes=job.eval_episodes, seed=job.eval_seed,
                       keep_records=keep)
-        tests[motion] = {"S_ep": [float(x) for x in ev.s_ep], "PER_ep": [float(x) for x in ev.per_ep]}
+        tests[motion] = {"S_ep": [float(x) for x in ev.S_ep], "PER_ep": [float(x) for x in ev.PER_ep]}
         if keep:
             episode = ev.records[0]
             arrays = {name: episode.arrays[name] for name in ("q_tgt", "q_act", "q_start", "se_mean")}

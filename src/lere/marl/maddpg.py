@@ -111,11 +111,14 @@ class MADDPG:
         critic_norm = clip_grad_norm_per_agent(list(self.critic.parameters()), cfg.grad_clip)
         self.critic_opt.step()
         # Eq. (actorloss): ascend Q_m with a_m = mu_m(o_m) and the other agents' buffer actions.
-        new_act = self.actor(obs_m)                                           # (M, B, A)
+        pre = self.actor.preactivation(obs_m)                                 # (M, B, A) before tanh
+        new_act = torch.tanh(pre)
         base = actions.unsqueeze(0)                                           # (1, B, M, A)
         joint = base * (1.0 - self._own_slot) + new_act.unsqueeze(2) * self._own_slot
         q_pi = self.critic(state, joint.reshape(m, b, -1))
-        actor_loss_m = -q_pi.mean(dim=(1, 2))
+        # Plus the original MADDPG code's small L2 penalty on the pre-tanh output (Lowe et al. 2017,
+        # openai/maddpg): without it the actor runs into tanh saturation, where its gradient vanishes.
+        actor_loss_m = -q_pi.mean(dim=(1, 2)) + cfg.actor_preact_reg * pre.pow(2).mean(dim=(1, 2))
         actor_params = list(self.actor.parameters())
         grads = torch.autograd.grad(actor_loss_m.sum(), actor_params)  # critic weights get no gradient
         for p, g in zip(actor_params, grads):

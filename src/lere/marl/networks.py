@@ -65,6 +65,11 @@ class StackedMLP(nn.Module):
 
         Agent m's rows go through agent m's network only.
         """
+        h = self.preactivation(*xs)
+        return torch.tanh(h) if self.output_tanh else h
+
+    def preactivation(self, *xs: torch.Tensor) -> torch.Tensor:
+        """The last layer's linear output (before tanh), ``(M, B, out)``."""
         if len(xs) != len(self.in_dims):
             raise ValueError(f"expected {len(self.in_dims)} input block(s) of widths {self.in_dims}, got {len(xs)}")
         h = self.biases[0]
@@ -78,7 +83,7 @@ class StackedMLP(nn.Module):
                                  f"got {tuple(x.shape)}")
         for w, b in zip(self.weights, self.biases[1:]):
             h = torch.baddbmm(b, torch.relu(h), w)
-        return torch.tanh(h) if self.output_tanh else h
+        return h
 
     def agent_layers(self, m: int) -> list[tuple[torch.Tensor, torch.Tensor]]:
         """Agent m's (weight (in, out), bias (out,)) pairs, input blocks joined (for the per-agent reference)."""
