@@ -17,7 +17,8 @@ Choices the paper leaves open (all documented constants below, overridable by ke
 * ``B^exec-SE`` uses eta_F = 2 (a PER of 0.1 keeps ~80 % of the SE share, 0.5 keeps ~30 %);
 * the hard boundary penalty is an indicator (1 when q_act is within ``BOUNDARY_MARGIN`` of a face of Q
   or outside it), the barrier is a quadratic ramp over the outer ``BARRIER_FRACTION`` of each axis;
-* collisions use the pair distances of the realized positions against d_min.
+* collisions use the pair distances of the realized positions against d_min;
+* the epsilons of chi_mk and B^L-SE are pure guards (1e-12 sigma^2 and 1e-9 bit/s/Hz), not shaping.
 """
 
 from __future__ import annotations

@@ -9,7 +9,8 @@ then, in a child process (:mod:`lere.rewards._child`), ``runtime``, ``timeout``,
 The static rules are what make the restricted in-process execution safe: no name or attribute that
 starts with ``_`` (so no ``__class__`` walk, no ``ctx._ctx``), no ``eval``/``exec``/``open``/``getattr``
 ..., imports of ``numpy`` and ``math`` only, no numpy file, ctypes or global-state entry points
-(``np.load``, ``np.ctypeslib``, ``np.seterr``, ``arr.setflags`` ...), no classes, ``global``,
+(``np.load``, ``np.ctypeslib``, ``np.seterr``, ``arr.setflags`` ...), no attribute named like a stdlib
+module (numpy's submodules carry ``os``, ``builtins``, ``operator`` ... as attributes), no classes, ``global``,
 generators or async code, and no bare ``except`` or ``BaseException`` (so the time limit, a
 ``BaseException``, cannot be swallowed).
 """
