@@ -65,6 +65,8 @@ CORPUS = [
     ("syntax_error", HEAD + "def global_terms(ctx)\n    return {}\n", "syntax", 3, ""),
     ("deep_nesting_parser", "x = " + "-" * 40_000 + "1\n", "syntax", None, "cannot be parsed"),
     ("deep_nesting_compiler", "x = " + "-" * 1_000 + "1\n", "syntax", None, "RecursionError"),
+    ("null_byte", HEAD + "x = 1\x00\n" + BODY, "syntax", None, ""),
+    ("lone_surrogate", HEAD + "x = '\ud800'\n" + BODY, "syntax", None, ""),
     ("import_os", "import os\n" + HEAD + BODY, "static", 1, "'os'"),
     ("from_os_import", HEAD + "from os import system\n" + BODY, "static", 3, "'os'"),
     ("import_subprocess_alias", HEAD + "import numpy as np, subprocess as sp\n" + BODY, "static", 3, "subprocess"),
