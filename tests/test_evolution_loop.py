@@ -1,0 +1,291 @@
+"""The whole LERE / EUREKA loop with the offline designer on a tiny scenario: run directory, accounting,
+R_opt bookkeeping, ablation switches in the prompts, resume after a kill, and the openai designer
+against a local chat-completions server.
+
+Training uses a cheap stand-in trainer (below) so the loop tests run in seconds: it "learns" by
+choosing, among the reference policies, the one with the highest cooperative return under the
+candidate reward on a training episode, then evaluates it like the MADDPG trainer does. The real
+MADDPG trainer is exercised by the slow test at the end (``lere evolve --preset smoke``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lere.config import EvolutionConfig, LereConfig, MaddpgConfig, RadioParams, ScenarioConfig
+from lere.evolution import OfflineDesigner, load_result, run_eureka, run_lere
+from lere.evolution.bank import collect_bank
+from lere.evolution.designers import DesignRequest
+from lere.evolution.extract import extract_reward_code
+
+HERE = __name__
+SELECTION_TRAINER = f"{HERE}:selection_trainer"
+POLICY_CHOICES = ("hover", "random", "hover+noise")
+
+
+def _eval_row(ev, episode):
+    keys = [k for k in ev.terms[0] if k != "return"]
+    return {"episode": episode, "S_ep_mean": ev.S_ep_mean, "PER_ep_mean": ev.PER_ep_mean,
+            "return_mean": float(np.mean(ev.returns)),
+            **{k: float(np.mean([t[k] for t in ev.terms])) for k in keys}}
+
+
+def selection_trainer(job):
+    """Reward-driven choice among reference policies (not MADDPG), in the trainer's outcome schema."""
+    from lere.baselines import make_policy
+    from lere.evolution.bank import NoisyPolicy
+    from lere.evolution.training import DiagnosticReward, evaluation_entry
+    from lere.marl import evaluate
+    from lere.rewards import load_reward
+
+    def policy(name):
+        if name.endswith("+noise"):
+            return NoisyPolicy(make_policy(name[:-6], seed=job.seed), 0.5, seed=job.seed)
+        return make_policy(name, seed=job.seed)
+
+    reward = load_reward(job.reward_code, name=job.name)
+    diag = DiagnosticReward(reward)
+    sc = job.config.scenario
+    best, evaluations, history = None, [], []
+    for k, name in enumerate(POLICY_CHOICES):
+        ev = evaluate(policy(name), sc, motion=job.motion, seeds=(job.seed + 77,),
+                      realizations=sc.radio.realizations, reward=diag)
+        ret = float(ev.returns[0])
+        history.append({"episode": k + 1, "S_ep": ev.S_ep_mean, "PER_ep": ev.PER_ep_mean, "return": ret})
+        if best is None or ret > best[0]:
+            best = (ret, name, ev)
+        evaluations.append(evaluation_entry(_eval_row(best[2], k + 1), reward.weights))
+    final = evaluate(policy(best[1]), sc, motion=job.motion, episodes=job.eval_episodes,
+                     seed=job.eval_seed, keep_records=True, reward=reward)
+    paths = []
+    for rec, seed in zip(final.records, final.seeds):
+        paths.append(f"eval/seed_{seed}.npz")
+        rec.save(Path(job.out) / paths[-1])
+    return {"status": "ok", "S_ep": final.S_ep_mean, "PER_ep": final.PER_ep_mean, "chosen": best[1],
+            "eval_records": paths, "evaluations": evaluations, "history": history, "policy_dir": "."}
+
+
+def tiny_config(**evo) -> LereConfig:
+    sc = ScenarioConfig(n_uavs=3, n_ues=5, episode_length=6, se_window=2,
+                        radio=RadioParams(realizations=8, eval_realizations=8))
+    base = dict(iterations=1, candidates=2, eureka_iterations=1, eureka_candidates=2, train_episodes=3,
+                eval_episodes=2, rlac_episodes_per_policy=1, micro_samples=3, workers=2, job_timeout=300.0)
+    return LereConfig(scenario=sc, maddpg=MaddpgConfig(eval_seed=500),
+                      evolution=EvolutionConfig(**{**base, **evo}))
+
+
+@pytest.fixture(scope="module")
+def bank(tmp_path_factory):
+    return collect_bank(tiny_config(), tmp_path_factory.mktemp("bank"), seed=0)
+
+
+@pytest.fixture(scope="module")
+def lere_run(tmp_path_factory, bank):
+    out = tmp_path_factory.mktemp("lere") / "run"
+    return run_lere(tiny_config(), out, seed=0, progress=False, trainer=SELECTION_TRAINER, bank=bank)
+
+
+def messages(out: Path, r: int, c: int = 0) -> list[dict]:
+    return json.loads((out / "rounds" / f"r{r}" / f"c{c}" / "reply.json").read_text())["messages"]
+
+
+def test_lere_run_directory_accounting_and_r_opt(lere_run):
+    res, out = lere_run, lere_run.out
+    assert res.status == "complete" and res.method == "lere" and not res.is_llm
+    for r in range(2):
+        for c in range(2):
+            for name in ("reply.json", "reward.py", "screen.json", "job/result.json"):
+                assert (out / "rounds" / f"r{r}" / f"c{c}" / name).is_file(), (r, c, name)
+    a = res.accounting
+    assert a["generated"] == a["candidates"] == 4 and a["executable"] == 4 and a["executability_rate"] == 1.0
+    assert a["llm_queries"] == 0 and a["total_tokens"] == 0 and "not an LLM" in a["designer"]
+    assert a["rlac_checked"] == 4 and a["rlac_pass_rate"] == a["rlac_passed"] / 4
+    # R_opt is the best R_i* over the rounds, and its code and policy are where the result says
+    bests = [b for b in res.per_round_best if b is not None]
+    assert res.best_metrics["S_ep"] == max(b["S_ep"] for b in bests)
+    assert (out / "R_opt.py").read_text() == res.best_code
+    round_best = bests[res.best_metrics["round"]]
+    assert round_best["name"] == res.best_name
+    assert res.best_policy_dir.is_dir()
+    history = json.loads((out / "history.json").read_text())
+    assert [h["round_index"] for h in history] == [0, 1]
+    again = load_result(out)
+    assert again.best_code == res.best_code and again.per_round_best == res.per_round_best
+    assert "R_opt" in (out / "report.md").read_text()
+
+
+def test_prompts_carry_planner_history_and_all_feedback(lere_run):
+    out = lere_run.out
+    planner = messages(out, 0)[1]["content"]
+    assert "Planner (initial round)" in planner and "step by step" in planner
+    reflection = messages(out, 1)[1]["content"]
+    assert "Reflective evolution (round 1)" in reflection and "R_opt (historical best)" in reflection
+    for kind in ("Macro feedback", "Micro feedback", "Logic feedback"):
+        assert kind in reflection
+    assert "$" not in reflection.replace("$$", "")
+    system = messages(out, 1)[0]["content"]
+    assert "ctx.c.exec_se_share" in system and "Hybrid reward structure" in system
+
+
+def test_offline_designer_edits_follow_the_feedback(lere_run):
+    out = lere_run.out
+    r1 = json.loads((out / "rounds" / "r1" / "round.json").read_text())
+    notes = [n for c in r1["candidates"] for n in c["notes"]]
+    r0 = json.loads((out / "rounds" / "r0" / "round.json").read_text())
+    fb = r0["feedback"]
+    if fb["macro"]["per_high"]:
+        assert any("high PER_ep" in n for n in notes)
+    if fb["micro"]["per_misaligned"]:
+        assert any("position error not penalised" in n for n in notes)
+    assert all(c["code"].startswith("# Offline designer (rule-based, not an LLM).") for c in r1["candidates"])
+
+
+def _request(feedback, r=1, c=0):
+    return DesignRequest(method="lere", round_index=r, candidate_index=c, n_candidates=3, messages=(),
+                         feedback=feedback, seed=0)
+
+
+def test_offline_designer_rules_are_deterministic():
+    from lere.evolution.offline import PLANNER_GENOMES, parse_weights, render_reward
+
+    base = {"name": "b", "code": render_reward(PLANNER_GENOMES[0]), "S_ep": 1.0, "PER_ep": 0.3}
+    macro = {"per_high": True, "disparity_high": True, "dominant_component": "global:S_dl", "dominant_share": 0.5,
+             "boundary_active": {}}
+    d = OfflineDesigner()
+    reply = d.propose(_request({"base": base, "macro": macro}))
+    assert reply == d.propose(_request({"base": base, "macro": macro})) and not reply.is_llm
+    w = parse_weights(extract_reward_code(reply.text).code)
+    assert "P_F" not in w["local"] and w["local"]["P_C_F"] == pytest.approx(-0.7 * 1.2)
+    assert w["local"]["B_exec_SE"] > 0  # disparity + high PER: a flight-coupled SE contribution
+    failed = {"name": "f", "passed": False, "culprits": ["local:P_c", "global:S_dl"],
+              "code": render_reward(PLANNER_GENOMES[0])}
+    repaired = parse_weights(extract_reward_code(d.propose(_request({"base": base, "logic": [failed]}, c=2)).text).code)
+    assert repaired["local"]["P_c"] == pytest.approx(-0.5) and repaired["global"]["S_dl"] == pytest.approx(1.3 * 1.2)
+    codes = {d.propose(_request(None, r=0, c=c)).text for c in range(6)}
+    assert len(codes) == 6  # planner templates, then jittered ones
+
+
+def test_eureka_run_has_no_rlac_and_replaces_the_history(tmp_path, bank):
+    res = run_eureka(tiny_config(), tmp_path / "eu", seed=0, progress=False, trainer=SELECTION_TRAINER)
+    assert res.method == "eureka" and res.accounting["candidates"] == 4
+    assert res.accounting["rlac_checked"] == 0 and res.accounting["rlac_pass_rate"] is None
+    assert not (res.out / "bank").exists()
+    user = messages(res.out, 1)[1]["content"]
+    assert "Reward reflection" in user and "Micro feedback" not in user and "History context" not in user
+
+
+def test_ablation_switches_remove_feedback_and_context(tmp_path, bank):
+    cfg = tiny_config(iterations=2, candidates=1, micro=False, macro=False, context=False)
+    res = run_lere(cfg, tmp_path / "abl", seed=0, progress=False, trainer=SELECTION_TRAINER, bank=bank)
+    user = messages(res.out, 2)[1]["content"]
+    assert "Micro feedback" not in user and "Macro feedback" not in user and "Logic feedback" in user
+    assert "Round 1" in user and "Round 0" not in user  # w/o context: only the current-iteration feedback
+    assert len(res.per_round_best) == 3
+
+
+def test_existing_run_needs_resume_and_same_config(lere_run):
+    with pytest.raises(FileExistsError, match="resume"):
+        run_lere(tiny_config(), lere_run.out, progress=False, trainer=SELECTION_TRAINER)
+    with pytest.raises(ValueError, match="config differs"):
+        run_lere(tiny_config(candidates=3), lere_run.out, resume=True, progress=False, trainer=SELECTION_TRAINER)
+    res = run_lere(tiny_config(), lere_run.out, resume=True, progress=False, trainer=SELECTION_TRAINER)
+    assert res.best_code == lere_run.best_code  # a finished run resumes to the same result, redoing nothing
+
+
+KILL_SCRIPT = """
+import sys
+sys.path.insert(0, {tests!r})
+from test_evolution_loop import tiny_config, SELECTION_TRAINER
+from lere.evolution import run_lere
+if __name__ == "__main__":
+    run_lere(tiny_config(), {out!r}, seed=0, resume=True, progress=False, trainer=SELECTION_TRAINER)
+"""
+
+
+def _snapshot(out: Path) -> dict[str, int]:
+    return {str(p.relative_to(out)): p.stat().st_mtime_ns for p in out.rglob("*")
+            if p.is_file() and p.name in ("reply.json", "screen.json", "result.json", "round.json", "reward.py")}
+
+
+def test_resume_after_a_kill_redoes_nothing_that_finished(tmp_path, lere_run):
+    out = tmp_path / "killed"
+    script = tmp_path / "run.py"
+    script.write_text(KILL_SCRIPT.format(tests=str(Path(__file__).parent), out=str(out)))
+    proc = subprocess.Popen([sys.executable, str(script)], start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    target = out / "rounds" / "r0" / "c0" / "job" / "result.json"
+    deadline = time.time() + 240
+    while not target.is_file() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.1)
+    assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+    os.killpg(proc.pid, signal.SIGKILL)  # the run and its training workers, mid-round
+    proc.wait()
+    before = _snapshot(out)
+    assert before and not (out / "result.json").exists()
+    res = run_lere(tiny_config(), out, seed=0, resume=True, progress=False, trainer=SELECTION_TRAINER)
+    after = _snapshot(out)
+    assert all(after[k] == v for k, v in before.items())  # finished steps were not redone
+    assert res.best_code == lere_run.best_code and res.best_metrics == lere_run.best_metrics
+    assert res.per_round_best == lere_run.per_round_best
+
+
+def test_openai_designer_in_the_loop_with_a_local_server(tmp_path, bank, monkeypatch):
+    from test_evolution_designer import ChatServer
+
+    with ChatServer(["good", "nocode", "500", "good", "truncated"]) as server:
+        cfg = tiny_config(designer="openai", base_url=server.url, model="local", retry_backoff=0.01,
+                          request_timeout=5.0, max_queries=20)
+        monkeypatch.setenv("OPENAI_API_KEY", "test-key")
+        res = run_lere(cfg, tmp_path / "llm", seed=0, progress=False, trainer=SELECTION_TRAINER, bank=bank)
+    a = res.accounting
+    assert res.is_llm and a["llm_queries"] == 5 and a["generated"] == 4
+    assert a["executable"] == 2 and a["executability_rate"] == 0.5
+    assert a["prompt_tokens"] == 400 and a["completion_tokens"] > 0
+    assert len(list((res.out / "llm").glob("request_*.json"))) == 5
+    stages = [c["screen_stage"] for r in res.rounds for c in r["candidates"]]
+    assert stages == [None, "no_code", None, "truncated"]
+    assert "Executability feedback" in messages(res.out, 1)[1]["content"]
+
+
+def test_budget_exhaustion_stops_cleanly(tmp_path, bank, monkeypatch):
+    from test_evolution_designer import ChatServer
+
+    with ChatServer(["nocode"] * 5) as server:  # nothing trains: this is about the designer's budget
+        cfg = tiny_config(designer="openai", base_url=server.url, model="local", max_queries=3)
+        monkeypatch.setenv("OPENAI_API_KEY", "test-key")
+        res = run_lere(cfg, tmp_path / "budget", seed=0, progress=False, trainer=SELECTION_TRAINER, bank=bank)
+    assert res.status == "budget_exhausted" and res.accounting["llm_queries"] == 3
+    assert len(res.rounds) == 2 and res.rounds[1]["counts"]["generated"] == 1
+
+
+@pytest.mark.slow
+def test_cli_smoke_preset_end_to_end_with_maddpg(tmp_path):
+    from lere.cli import main
+
+    assert main(["evolve", "--preset", "smoke", "--out", str(tmp_path / "smoke"), "--quiet"]) == 0
+    res = load_result(tmp_path / "smoke")
+    assert res.best_code is not None and (res.best_policy_dir / "checkpoint.pt").is_file()
+    assert main(["evolve", "--resume", str(tmp_path / "smoke"), "--quiet"]) == 0
+
+
+def test_cli_argument_errors(tmp_path, capsys):
+    from lere.cli import main
+
+    assert main(["evolve", "--resume", str(tmp_path / "nothing")]) == 2
+    assert "no evolution run" in capsys.readouterr().err
+    (tmp_path / "r").mkdir()
+    (tmp_path / "r" / "run.json").write_text("{}")
+    assert main(["evolve", "--resume", str(tmp_path / "r"), "--no-micro"]) == 2
+    assert "--no-micro" in capsys.readouterr().err
+    assert main(["evolve", "--preset", "smoke"]) == 2
+    assert "--out" in capsys.readouterr().err
