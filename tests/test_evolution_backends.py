@@ -59,10 +59,10 @@ def job(tmp_path, name, trainer="torch_trainer", seed=0):
 
 def test_local_backend_results_failures_and_timeouts(tmp_path):
     jobs = [job(tmp_path, "a", seed=1), job(tmp_path, "raise", "raising_trainer"),
-            job(tmp_path, "die", "dying_trainer"), job(tmp_path, "hang", "sleeping_trainer"),
-            job(tmp_path, "nan", "bad_output_trainer"), job(tmp_path, "b", seed=2)]
+            job(tmp_path, "die", "dying_trainer"), job(tmp_path, "nan", "bad_output_trainer"),
+            job(tmp_path, "b", seed=2)]
     seen = []
-    results = LocalBackend(workers=2, job_timeout=20.0).run(jobs, on_done=lambda j, r: seen.append(j.name))
+    results = LocalBackend(workers=2, job_timeout=120.0).run(jobs, on_done=lambda j, r: seen.append(j.name))
     assert sorted(seen) == sorted(j.name for j in jobs)
     by = {r["name"]: r for r in results}
     assert [r["name"] for r in results] == [j.name for j in jobs]
@@ -71,10 +71,15 @@ def test_local_backend_results_failures_and_timeouts(tmp_path):
     assert by["a"]["loss"] != by["b"]["loss"]
     assert by["raise"]["status"] == "failed" and "boom in raise" in by["raise"]["error"]
     assert by["die"]["status"] == "failed" and "exit code 7" in by["die"]["error"]
-    assert by["hang"]["status"] == "timeout"
     assert by["nan"]["status"] == "failed" and "ValueError" in by["nan"]["error"]
     for j in jobs:  # every verdict is on disk, so a resumed run does not redo it
         assert json.loads(j.result_path.read_text())["status"] == by[j.name]["status"]
+
+
+def test_a_hanging_job_times_out_and_is_written(tmp_path):
+    (result,) = LocalBackend(workers=1, job_timeout=1.0).run([job(tmp_path, "hang", "sleeping_trainer")])
+    assert result["status"] == "timeout" and "job_timeout=1" in result["error"]
+    assert json.loads((tmp_path / "hang" / "result.json").read_text())["status"] == "timeout"
 
 
 def test_same_job_same_result_in_process_and_in_a_worker(tmp_path, monkeypatch):

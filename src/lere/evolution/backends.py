@@ -21,6 +21,7 @@ import importlib
 import json
 import multiprocessing as mp
 import os
+import sys
 import time
 import traceback
 from collections.abc import Callable, Mapping, Sequence
@@ -191,7 +192,11 @@ class RayBackend:
             if address:
                 ray.init(address=address, include_dashboard=False, log_to_driver=False)
             else:
-                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+                # a local Ray's workers see this process's import path, so a trainer module that is
+                # importable here (an uninstalled project, tests) is importable in the tasks too
+                path = os.pathsep.join(p for p in sys.path if p and os.path.isdir(p))
+                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                         runtime_env={"env_vars": {"PYTHONPATH": path}})
         self._task = ray.remote(num_cpus=1, max_retries=0)(run_job)
 
     def run(self, jobs: Sequence[TrainJob], on_done: OnDone | None = None) -> list[dict[str, Any]]:

@@ -454,8 +454,9 @@ class _Run:
             best = next(r["best"] for r in rounds if r["round"] == opt.round_index)
         totals = {k: sum(r["counts"][k] for r in rounds) for k in
                   ("candidates", "generated", "executable", "rlac_checked", "rlac_passed", "trained")}
-        prompt = sum(c["prompt_tokens"] for r in rounds for c in r["candidates"])
-        completion = sum(c["completion_tokens"] for r in rounds for c in r["candidates"])
+        # the budget counts every request sent, retries and replies of an interrupted step included
+        prompt = self.budget.prompt_tokens if self.designer.is_llm else 0
+        completion = self.budget.completion_tokens if self.designer.is_llm else 0
         accounting = {
             "designer": _designer_label(self.designer), "is_llm": self.designer.is_llm,
             "llm_queries": self.budget.queries if self.designer.is_llm else 0,
@@ -542,7 +543,8 @@ def _start(config: LereConfig, out: Path, seed: int, resume: bool, designer: Des
     elif out.is_dir() and any(out.iterdir()):
         raise FileExistsError(f"{str(out)!r} is not empty and holds no evolution run; choose another --out")
     out.mkdir(parents=True, exist_ok=True)
-    save_config(config, out / "config.toml")
+    if not (out / "config.toml").is_file():
+        save_config(config, out / "config.toml")
     budget = Budget.for_config(config.evolution, out / "budget.json")
     if designer is None:
         designer = make_designer(config.evolution, budget, out / "llm")

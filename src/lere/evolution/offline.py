@@ -187,7 +187,9 @@ class OfflineDesigner:
         if request.round_index == 0 or base is None:
             genome = copy.deepcopy(PLANNER_GENOMES[c % len(PLANNER_GENOMES)])
             notes = [f"planner template {c % len(PLANNER_GENOMES)}"]
-            jitter = c >= len(PLANNER_GENOMES)
+            # a later round with nothing to build on restarts from the templates, jittered so that it
+            # does not repeat the initial round
+            jitter = c >= len(PLANNER_GENOMES) or request.round_index > 0
         else:
             start = parse_weights(base["code"]) or copy.deepcopy(PLANNER_GENOMES[0])
             genome, notes = self._edit(start, fb)
