@@ -270,3 +270,40 @@ def test_t_interval_closed_form():
     assert all(math.isnan(v) for v in t_interval([3.0]))
     with pytest.raises(ValueError, match="level"):
         t_interval([1.0, 2.0], level=1.5)
+
+
+def test_learns_a_toy_multi_agent_navigation_task():
+    """Two agents on [-1, 1]^2, each rewarded by minus its distance to its own goal, 20 slots, gamma 0.9:
+    a deterministic toy Markov game (not a bandit: the reward comes after moving). After 50 episodes
+    the greedy policy's return on fixed test layouts must beat the untrained one by a wide margin."""
+    m, steps = 2, 20
+    cfg = MaddpgConfig(hidden=(64, 64), gamma=0.9, tau=0.01, batch_size=64, noise_decay_episodes=50)
+    ag = MADDPG(m, 4, 2, cfg, seed=0)
+    buf = ReplayBuffer(5_000, m, 4, 2, rng=np.random.default_rng(1))
+    rng = np.random.default_rng(0)
+
+    def episode(layout_rng, explore):
+        p, g = layout_rng.uniform(-1, 1, (m, 2)), layout_rng.uniform(-1, 1, (m, 2))
+        obs, total = np.concatenate([p, g - p], 1), 0.0
+        for _ in range(steps):
+            act = (ag.noise.uniform((m, 2)) if len(buf) < 200 else ag.act(obs, explore=True)) if explore \
+                else ag.act(obs)
+            p = np.clip(p + 0.15 * act, -1, 1)
+            r = -np.linalg.norm(p - g, axis=1)
+            nxt = np.concatenate([p, g - p], 1)
+            if explore:
+                buf.add(obs, act, r, nxt)
+                if len(buf) >= 200:
+                    ag.update(buf.sample(64))
+            obs, total = nxt, total + r.mean()
+        return total
+
+    def test_return():
+        return np.mean([episode(np.random.default_rng(100 + i), explore=False) for i in range(20)])
+
+    before = test_return()
+    for e in range(50):
+        ag.episode = e
+        episode(rng, explore=True)
+    after = test_return()
+    assert after > 0.6 * before, (before, after)   # returns are negative: closer to 0 is better
