@@ -10,7 +10,6 @@ MADDPG trainer is exercised by the slow test at the end (``lere evolve --preset 
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import signal

@@ -29,7 +29,7 @@ import dataclasses
 import json
 import logging
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,7 +37,7 @@ from typing import Any
 from lere.config import LereConfig, config_to_dict, load_config, save_config
 from lere.evolution.backends import DEFAULT_TRAINER, TrainJob, make_backend
 from lere.evolution.context import system_message
-from lere.evolution.designers import (Budget, BudgetExceeded, Designer, DesignerError, DesignReply, DesignRequest,
+from lere.evolution.designers import (Budget, BudgetExceeded, Designer, DesignerError, DesignRequest,
                                       make_designer)
 from lere.evolution.extract import extract_reward_code
 from lere.evolution.feedback import (eureka_reflection, execution_feedback, logic_feedback, macro_feedback,
