@@ -343,6 +343,8 @@ class EvolutionConfig:
     address: str = param("", "Ray cluster address for backend='ray' ('' = start a local Ray)")
     workers: int = param(2, "parallel training jobs", 1, None)
     job_timeout: float = param(3600.0, "per-candidate training timeout [s]", 0.0, None, lo_open=True)
+    relabel: bool = param(False, "train a round's candidates on one shared stream of transitions relabelled "
+                          "under each reward (faster; not the paper's protocol, which is False: independent)")
     macro: bool = param(True, "use macro feedback (ablation: False)")
     micro: bool = param(True, "use micro feedback (ablation: False)")
     logic: bool = param(True, "use RLAC logic feedback (ablation: False)")
