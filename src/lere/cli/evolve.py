@@ -27,7 +27,7 @@ from pathlib import Path
 from lere.cli import add_common_arguments
 
 _OVERRIDES = ("method", "designer", "base_url", "model", "preset", "backend", "address", "workers", "iterations",
-              "candidates", "train_episodes", "motion", "no_macro", "no_micro", "no_logic", "no_context", "config")
+              "candidates", "train_episodes", "motion", "relabel", "no_macro", "no_micro", "no_logic", "no_context", "config")
 
 
 def _pct(x: float | None) -> str:
@@ -53,6 +53,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     for kind in ("macro", "micro", "logic", "context"):
         parser.add_argument(f"--no-{kind}", action="store_true", help=f"ablation: disable {kind} "
                             + ("(history context across rounds)" if kind == "context" else "feedback"))
+    parser.add_argument("--relabel", action="store_true",
+                        help="candidates of a round share transitions relabelled under each reward (faster; the "
+                             "paper trains each candidate independently, the default)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
@@ -78,6 +81,8 @@ def _config(args: argparse.Namespace):
     for kind in ("macro", "micro", "logic", "context"):
         if getattr(args, f"no_{kind}"):
             changes[kind] = False
+    if args.relabel:
+        changes["relabel"] = True
     if args.base_url and "designer" not in changes:
         changes["designer"] = "openai"
     return dataclasses.replace(config, evolution=dataclasses.replace(evo, **changes))

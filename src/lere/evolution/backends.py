@@ -55,6 +55,8 @@ class TrainJob:
     motion: str = "fm"
     trainer: str = DEFAULT_TRAINER
     """``module:function`` taking the job and returning the outcome dict"""
+    members: tuple[tuple[str, str, str], ...] = ()
+    """(name, reward code, out) of every candidate of a shared-collection group job (else empty)"""
 
     def __post_init__(self) -> None:
         if self.motion not in ("fm", "im"):

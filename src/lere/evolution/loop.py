@@ -304,6 +304,9 @@ class _Run:
                 jobs.append((cand, job))
         if not jobs:
             return
+        if self.evo.relabel:
+            self._train_shared(jobs)
+            return
         backend = make_backend(self.evo.backend, self.evo.workers, self.evo.job_timeout, self.evo.address)
         log.info("training %d candidate(s) on the %s backend (%d worker(s))", len(jobs), backend.name,
                  self.evo.workers)
@@ -324,6 +327,27 @@ class _Run:
             bar.close()
         for (cand, _), result in zip(jobs, results):
             cand.outcome = result
+
+    def _train_shared(self, jobs: list[tuple[_Candidate, TrainJob]]) -> None:
+        """One group job: the candidates share relabelled transitions (``evolution.relabel``)."""
+        from lere.evolution.shared import GROUP_TRAINER
+
+        first = jobs[0][1]
+        group = dataclasses.replace(first, name=f"shared-{'-'.join(c.name for c, _ in jobs)}", reward_code="",
+                                    out=str(jobs[0][0].folder.parent / "shared"), trainer=GROUP_TRAINER,
+                                    members=tuple((c.name, j.reward_code, j.out) for c, j in jobs))
+        backend = make_backend(self.evo.backend, 1, self.evo.job_timeout * len(jobs), self.evo.address)
+        log.info("training %d candidate(s) on shared, relabelled transitions (%s backend)", len(jobs), backend.name)
+        (result,) = backend.run([group])
+        for (cand, job), member in zip(jobs, result.get("members") or [None] * len(jobs)):
+            outcome = member if result["status"] == "ok" else {
+                "name": cand.name, "status": result["status"], "error": f"shared group: {result.get('error')}",
+                "wall_s": result.get("wall_s")}
+            outcome = {**outcome, "wall_s": result.get("wall_s")}
+            Path(job.out).mkdir(parents=True, exist_ok=True)
+            atomic_write_json(job.result_path, outcome)
+            cand.outcome = outcome
+        self.save_run_json("running")
 
     # ---- feedback and selection ----------------------------------------------------------------
     def summarize(self, r: int, cands: list[_Candidate]) -> dict[str, Any]:

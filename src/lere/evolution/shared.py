@@ -1,0 +1,158 @@
+"""Shared collection with relabelling: the candidates of one round train on one stream of transitions.
+
+MADDPG is off-policy and every reward is a pure function of the step record, so one env rollout can
+feed the replay buffers of all K candidates, each transition relabelled under each candidate's
+reward. Episode e is collected by learner ``e mod K`` (with its exploration noise; uniform actions
+during warm-up); every learner then makes the same updates as in independent training on its own
+buffer, so the K learners see as many transitions as K independent runs while the environment
+(the expensive part under FM execution) is stepped K times less. The price is that each learner's
+data is only 1/K on-policy. This is *not* the paper's protocol (independent training per reward,
+``EvolutionConfig.relabel = False``, the default); :func:`measure` compares the two.
+
+Seeding mirrors ``lere.marl.train`` (learner seed, buffer RNG, episode seeds, test seeds), so a group
+of one candidate reproduces independent training exactly (a test checks this).
+"""
+
+from __future__ import annotations
+
+import random
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lere.evolution.backends import TrainJob
+from lere.io import atomic_write
+
+__all__ = ["train_group", "measure", "GROUP_TRAINER"]
+
+GROUP_TRAINER = "lere.evolution.shared:train_group"
+
+
+def _episode_seed(seed: int, episode: int) -> int:
+    # the env seed of training episode ``episode`` as lere.marl.train draws it
+    return int(np.random.SeedSequence([seed, 0x7EA1, episode]).generate_state(1, dtype=np.uint32)[0])
+
+
+def _eval_row(ev: Any, episode: int) -> dict[str, Any]:
+    keys = [k for k in ev.terms[0] if k != "return"]
+    return {"episode": episode, "S_ep_mean": ev.S_ep_mean, "PER_ep_mean": ev.PER_ep_mean,
+            "return_mean": float(np.mean(ev.returns)),
+            **{k: float(np.mean([t[k] for t in ev.terms])) for k in keys}}
+
+
+def train_group(job: TrainJob) -> dict[str, Any]:
+    """Train every member of ``job.members`` on shared, relabelled transitions; outcomes per member."""
+    import torch
+
+    from lere.env import UavCellFreeEnv
+    from lere.evolution.training import DiagnosticReward, evaluation_entry
+    from lere.marl import MADDPG, ReplayBuffer, evaluate
+    from lere.marl.evaluation import EpisodeTermStats
+    from lere.rewards.loader import load_reward
+
+    if not job.members:
+        raise ValueError("job.members: a group job needs at least one member")
+    cfg, mc, sc = job.config, job.config.maddpg, job.config.scenario
+    rewards = [load_reward(code, name=name) for name, code, _ in job.members]
+    diag = [DiagnosticReward(r) for r in rewards]
+    k_n = len(rewards)
+    # ---- seeding, as lere.marl.train ---------------------------------------------------------
+    random.seed(job.seed)
+    torch.manual_seed(job.seed)
+    torch.set_num_threads(1)
+    env = UavCellFreeEnv(sc, motion=job.motion, reward=diag[0])
+    agents = [MADDPG(env.n_agents, env.obs_dim, env.action_dim, mc, seed=job.seed) for _ in range(k_n)]
+    buffers = [ReplayBuffer(mc.buffer_size, env.n_agents, env.obs_dim, env.action_dim,
+                            rng=np.random.default_rng(np.random.SeedSequence([job.seed, 2]))) for _ in range(k_n)]
+    test_seeds = tuple(range(mc.eval_seed, mc.eval_seed + mc.eval_episodes))
+    history: list[list[dict[str, Any]]] = [[] for _ in range(k_n)]
+    evaluations: list[list[dict[str, Any]]] = [[] for _ in range(k_n)]
+    step = 0
+    env_time = update_time = 0.0
+    for episode in range(job.episodes):
+        behaviour = agents[episode % k_n]
+        obs = env.reset_arrays(seed=_episode_seed(job.seed, episode))
+        stats = [EpisodeTermStats(env.n_agents) for _ in range(k_n)]
+        done = False
+        while not done:
+            if step < mc.warmup_steps:
+                actions = behaviour.noise.uniform((env.n_agents, env.action_dim))
+            else:
+                actions = behaviour.act(obs, explore=True)
+            t0 = time.perf_counter()
+            next_obs, _, done, info = env.step_arrays(actions)
+            env_time += time.perf_counter() - t0
+            for k in range(k_n):
+                # relabel: the same transition under candidate k's reward (a pure function of the record)
+                b = diag[k].evaluate(info["record"])
+                buffers[k].add(obs, actions, b.total, next_obs)
+                stats[k].add(b.total, b)
+            step += 1
+            if step >= mc.warmup_steps and len(buffers[0]) >= mc.batch_size and step % mc.update_every == 0:
+                t0 = time.perf_counter()
+                for agent, buffer in zip(agents, buffers):
+                    for _ in range(mc.updates_per_round):
+                        agent.update(buffer.sample(mc.batch_size))
+                update_time += time.perf_counter() - t0
+            obs = next_obs
+        metrics = env.episode_metrics()
+        for k, agent in enumerate(agents):
+            agent.episode = episode + 1
+            history[k].append({"episode": episode + 1, "S_ep": metrics["S_ep"], "PER_ep": metrics["PER_ep"],
+                               "return": stats[k].summary()["return"], "collector": job.members[episode % k_n][0]})
+        if (episode + 1) % mc.eval_every == 0 or episode + 1 == job.episodes:
+            for k, agent in enumerate(agents):
+                ev = evaluate(agent.policy(), sc, motion=job.motion, seeds=test_seeds,
+                              realizations=sc.radio.realizations, reward=diag[k])
+                evaluations[k].append(evaluation_entry(_eval_row(ev, episode + 1), rewards[k].weights))
+    members = []
+    for k, (name, _, out) in enumerate(job.members):
+        ev = evaluate(agents[k].policy(), sc, motion=job.motion, episodes=job.eval_episodes, seed=job.eval_seed,
+                      keep_records=True, reward=rewards[k])
+        out_dir = Path(out)
+        paths = []
+        for rec, seed in zip(ev.records, ev.seeds):
+            paths.append(f"eval/seed_{seed}.npz")
+            rec.save(out_dir / paths[-1])
+        state = agents[k].state_dict()
+        atomic_write(out_dir / "policy.pt", lambda fh, s=state: torch.save(s, fh))
+        members.append({"name": name, "status": "ok", "S_ep": ev.S_ep_mean, "PER_ep": ev.PER_ep_mean,
+                        "S_ep_all": [float(x) for x in ev.S_ep], "PER_ep_all": [float(x) for x in ev.PER_ep],
+                        "eval_records": paths, "evaluations": evaluations[k], "history": history[k],
+                        "policy_dir": ".", "policy_file": "policy.pt", "shared_with": [m[0] for m in job.members]})
+    return {"status": "ok", "members": members, "env_steps": step, "env_seconds": env_time,
+            "update_seconds": update_time}
+
+
+def measure(config: Any, codes: Sequence[str], out: str | Path, seed: int = 0) -> dict[str, Any]:
+    """Wall time and results of K independent trainings against one shared, relabelled group (in-process).
+
+    Both sides use the same trainer code path (:func:`train_group`), independently one candidate per
+    group and jointly all K in one group, so the ratio isolates what sharing the rollouts saves.
+    """
+    from lere.evolution.backends import run_job
+
+    out = Path(out)
+    evo = config.evolution
+    names = [f"c{k}" for k in range(len(codes))]
+
+    def group(tag: str, idx: Sequence[int]) -> TrainJob:
+        return TrainJob(name=f"{tag}-group", reward_code="", config=config, seed=seed, out=str(out / tag),
+                        episodes=evo.train_episodes, eval_episodes=evo.eval_episodes,
+                        eval_seed=config.maddpg.eval_seed, motion=evo.motion, trainer=GROUP_TRAINER,
+                        members=tuple((names[k], codes[k], str(out / tag / names[k])) for k in idx))
+
+    t0 = time.perf_counter()
+    independent = [run_job(group(f"independent-{k}", [k])) for k in range(len(codes))]
+    t_ind = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    shared = run_job(group("shared", range(len(codes))))
+    t_sh = time.perf_counter() - t0
+    return {"candidates": len(codes), "independent_s": t_ind, "shared_s": t_sh, "speedup": t_ind / t_sh,
+            "independent_env_steps": sum(r["env_steps"] for r in independent), "shared_env_steps": shared["env_steps"],
+            "independent_env_s": sum(r["env_seconds"] for r in independent), "shared_env_s": shared["env_seconds"],
+            "independent": [{"S_ep": r["members"][0]["S_ep"], "PER_ep": r["members"][0]["PER_ep"]} for r in independent],
+            "shared": [{"S_ep": m["S_ep"], "PER_ep": m["PER_ep"]} for m in shared["members"]]}
