@@ -106,6 +106,7 @@ def test_backend_argument_errors():
                  eval_seed=0, trainer="no_colon")
 
 
+@pytest.mark.slow  # starting Ray takes ~15 s; run with -m slow (skipped without the [ray] extra)
 def test_ray_backend_matches_local(tmp_path):
     pytest.importorskip("ray")
     from lere.evolution.backends import RayBackend
