@@ -121,6 +121,9 @@ def test_lere_run_directory_accounting_and_r_opt(lere_run):
     again = load_result(out)
     assert again.best_code == res.best_code and again.per_round_best == res.per_round_best
     assert "R_opt" in (out / "report.md").read_text()
+    rows = (out / "candidates.csv").read_text().splitlines()
+    assert rows[0].startswith("round,name,executable") and len(rows) == 1 + 4
+    assert (out / "evolution.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_prompts_carry_planner_history_and_all_feedback(lere_run):

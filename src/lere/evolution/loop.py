@@ -463,6 +463,8 @@ class _Run:
         self.save_run_json(status)
         atomic_write_json(self.out / "result.json", result.to_json())
         atomic_write_text(self.out / "report.md", render_report(result))
+        atomic_write_text(self.out / "candidates.csv", candidates_csv(result))
+        plot_rounds(result, self.out / "evolution.png")
         if result.best_code is not None:
             atomic_write_text(self.out / "R_opt.py", result.best_code)
         return result
@@ -497,6 +499,56 @@ class _Run:
                                                   "round": opt.round_index},
             best_policy_dir=None if best is None else Path(best["policy_dir"]), rounds=rounds,
             accounting=accounting, status=status)
+
+
+_CSV_COLUMNS = ("round", "name", "executable", "screen_stage", "rlac_passed", "rlac_margin", "train_status",
+                "S_ep", "PER_ep", "train_wall_s", "prompt_tokens", "completion_tokens")
+
+
+def candidates_csv(result: EvolutionResult) -> str:
+    """One row per candidate: screening, training and metrics."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(_CSV_COLUMNS)
+    for r in result.rounds:
+        for c in r["candidates"]:
+            writer.writerow([r["round"], *("" if c[k] is None else c[k] for k in _CSV_COLUMNS[1:])])
+    return buf.getvalue()
+
+
+def plot_rounds(result: EvolutionResult, path: Path) -> None:
+    """Evaluation S_ep and PER_ep of every trained candidate per round, R_i* joined by a line."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lere.io import atomic_write_bytes
+
+    fig, (ax_s, ax_p) = plt.subplots(1, 2, figsize=(9, 3.5))
+    for r in result.rounds:
+        pts = [c for c in r["candidates"] if c["S_ep"] is not None]
+        ax_s.scatter([r["round"]] * len(pts), [c["S_ep"] for c in pts], color="0.6", s=14)
+        ax_p.scatter([r["round"]] * len(pts), [c["PER_ep"] for c in pts], color="0.6", s=14)
+    best = [b for b in result.per_round_best if b is not None]
+    ax_s.plot([b["round"] for b in best], [b["S_ep"] for b in best], "o-", color="C0", label="R_i*")
+    ax_p.plot([b["round"] for b in best], [b["PER_ep"] for b in best], "o-", color="C1", label="R_i*")
+    ax_s.set(xlabel="round (0 = initial)", ylabel="test S_ep [bit/s/Hz]", title=f"{result.method.upper()}: SE")
+    ax_p.set(xlabel="round (0 = initial)", ylabel="test PER_ep [-]", title=f"{result.method.upper()}: PER")
+    for ax in (ax_s, ax_p):
+        ax.xaxis.get_major_locator().set_params(integer=True)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
 
 
 def render_report(result: EvolutionResult) -> str:
