@@ -266,8 +266,12 @@ def test_budget_exhaustion_stops_cleanly(tmp_path, bank, monkeypatch):
         cfg = tiny_config(designer="openai", base_url=server.url, model="local", max_queries=3)
         monkeypatch.setenv("OPENAI_API_KEY", "test-key")
         res = run_lere(cfg, tmp_path / "budget", seed=0, progress=False, trainer=SELECTION_TRAINER, bank=bank)
-    assert res.status == "budget_exhausted" and res.accounting["llm_queries"] == 3
-    assert len(res.rounds) == 2 and res.rounds[1]["counts"]["generated"] == 1
+        assert res.status == "budget_exhausted" and res.accounting["llm_queries"] == 3
+        assert len(res.rounds) == 2 and res.rounds[1]["counts"]["generated"] == 1
+        again = run_lere(cfg, tmp_path / "budget", seed=0, resume=True, progress=False, trainer=SELECTION_TRAINER,
+                         bank=bank)
+    assert again.status == "budget_exhausted" and len(again.rounds) == 2 and len(server.requests) == 3
+    assert not (tmp_path / "budget" / "rounds" / "r2").exists()
 
 
 @pytest.mark.slow

@@ -68,7 +68,8 @@ class HistoryContext:
         opt = self.opt
         blocks = []
         for e in entries:
-            feedback = "\n".join(e.feedback[k].strip("\n") for k in (*kinds, "execution") if e.feedback.get(k))
+            # executability failures are reported for the latest round only (by the caller)
+            feedback = "\n".join(e.feedback[k].strip("\n") for k in kinds if e.feedback.get(k))
             failed = ""
             if e.rlac_failed and "logic" in kinds:
                 failed = "RLAC-failed rewards of this round:\n" + "\n".join(

@@ -445,6 +445,9 @@ class _Run:
             cands = [_Candidate(c, self.candidate_name(r, c), rdir / f"c{c}") for c in range(per_round)]
             finished = self.design(r, cands)
             self.save_run_json("running")
+            if not finished and not any(c.reply is not None for c in cands):
+                status = "budget_exhausted"  # nothing was generated: leave no empty round behind
+                break
             self.screen(cands)
             self.save_run_json("running")
             self.train(cands)
@@ -460,7 +463,7 @@ class _Run:
                 status = "budget_exhausted"
                 break
         result = self.result(status)
-        self.save_run_json(status)
+        self.save_run_json(result.status)
         atomic_write_json(self.out / "result.json", result.to_json())
         atomic_write_text(self.out / "report.md", render_report(result))
         atomic_write_text(self.out / "candidates.csv", candidates_csv(result))
@@ -474,6 +477,8 @@ class _Run:
         for rdir in sorted((self.out / "rounds").glob("r*"), key=lambda p: int(p.name[1:])):
             if (rdir / "round.json").is_file():
                 rounds.append(_read(rdir / "round.json"))
+        if any(c["designer_ok"] is None for r in rounds for c in r["candidates"]):
+            status = "budget_exhausted"  # some candidate was never requested (also after a resume)
         opt = self.history.opt
         best = None
         if opt is not None:
