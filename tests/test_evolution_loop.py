@@ -284,8 +284,12 @@ def test_cli_smoke_preset_end_to_end_with_maddpg(tmp_path):
     assert main(["evolve", "--resume", str(tmp_path / "smoke"), "--quiet"]) == 0
 
 
-def test_cli_argument_errors(tmp_path, capsys):
+def test_cli_argument_errors(tmp_path, capsys, monkeypatch):
     from lere.cli import main
+
+    monkeypatch.delenv("OPENAI_API_KEY", raising=False)
+    assert main(["evolve", "--designer", "openai", "--out", str(tmp_path / "k")]) == 2
+    assert "OPENAI_API_KEY" in capsys.readouterr().err and not (tmp_path / "k").exists()
 
     assert main(["evolve", "--resume", str(tmp_path / "nothing")]) == 2
     assert "no evolution run" in capsys.readouterr().err

@@ -623,12 +623,13 @@ def _start(config: LereConfig, out: Path, seed: int, resume: bool, designer: Des
         wall_before = float(meta.get("wall_s", 0.0))
     elif out.is_dir() and any(out.iterdir()):
         raise FileExistsError(f"{str(out)!r} is not empty and holds no evolution run; choose another --out")
-    out.mkdir(parents=True, exist_ok=True)
-    if not (out / "config.toml").is_file():
-        save_config(config, out / "config.toml")
+    # the designer first: a missing API key must not leave a half-made run directory behind
     budget = Budget.for_config(config.evolution, out / "budget.json")
     if designer is None:
         designer = make_designer(config.evolution, budget, out / "llm")
+    out.mkdir(parents=True, exist_ok=True)
+    if not (out / "config.toml").is_file():
+        save_config(config, out / "config.toml")
     run = _Run(config=config, out=out, seed=seed, designer=designer, budget=budget, progress=progress,
                trainer=trainer, bank=bank, wall_before=wall_before)
     run.save_run_json("running")
