@@ -101,8 +101,9 @@ def clip_grad_norm_per_agent(params: Sequence[torch.Tensor], max_norm: float) ->
     grads = [p.grad for p in params if p.grad is not None]
     if not grads:
         raise ValueError("params: no parameter has a gradient to clip")
-    sq = torch.stack([g.pow(2).reshape(g.shape[0], -1).sum(dim=1) for g in grads]).sum(dim=0)
-    norms = sq.sqrt()
+    m = grads[0].shape[0]
+    per_param = torch.stack([torch.linalg.vector_norm(g.reshape(m, -1), dim=1) for g in grads])  # (P, M)
+    norms = torch.linalg.vector_norm(per_param, dim=0)
     # Same formula as clip_grad_norm_: coef = max_norm / (norm + 1e-6), applied only when < 1.
     coef = torch.clamp(max_norm / (norms + 1e-6), max=1.0)
     for g in grads:
