@@ -581,8 +581,10 @@ def render_report(result: EvolutionResult) -> str:
         lines += [f"## R_opt = {result.best_name} (round {m['round']}; S_ep {m['S_ep']:.4g}, PER_ep {m['PER_ep']:.4g})",
                   "", f"policy: `{result.best_policy_dir}`", "", "```python", result.best_code.rstrip(), "```", ""]
     for r in result.rounds:
-        lines += [f"## Round {r['round']}", "", "| candidate | executable | RLAC | train | S_ep | PER_ep |",
-                  "|---|---|---|---|---|---|"]
+        lines += [f"## Round {r['round']}", ""]
+        if r["best"] is not None:
+            lines += [f"R_{r['round']}* = {r['best']['name']}:", "", "```python", r["best"]["code"].rstrip(), "```", ""]
+        lines += ["| candidate | executable | RLAC | train | S_ep | PER_ep |", "|---|---|---|---|---|---|"]
         for c in r["candidates"]:
             rl = "-" if c["rlac_passed"] is None else ("pass" if c["rlac_passed"] else "fail")
             ex = "-" if c["executable"] is None else ("yes" if c["executable"] else f"no ({c['screen_stage']})")
