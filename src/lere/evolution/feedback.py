@@ -181,14 +181,19 @@ def micro_feedback(name: str, reward: Any, episodes: Sequence[EpisodeRecord], sa
     else:
         worst_rows, worst_text = _step_rows(reward, episodes[worst], [t for t in times if t < len(episodes[worst])])
     # alignment of the agent-specific part of the reward with the state, over all steps and UAVs of both
-    # episodes: it should grow with the SE share and fall with the PER
+    # episodes, everything relative to the team mean of its step: a UAV serving more of the SE than its
+    # teammates should get more reward than they do, one missing its target by more should get less
     local_r, share, per = [], [], []
+
+    def centred(x: np.ndarray) -> np.ndarray:
+        return (x - x.mean(axis=1, keepdims=True)).ravel()
+
     for ep in [episodes[best]] + ([episodes[worst]] if worst != best else []):
         s = reward.score_episode(ep)
         m = _local_metrics(ep)
-        local_r.append((s.rewards - s.rewards.mean(axis=1, keepdims=True)).ravel())
-        share.append(m["SE_share"].ravel())
-        per.append(m["PER"].ravel())
+        local_r.append(centred(s.rewards))
+        share.append(centred(m["SE_share"]))
+        per.append(centred(m["PER"]))
     lr, sh, pe = (np.concatenate(x) for x in (local_r, share, per))
     data = {"name": name, "interval": interval, "best_index": best, "worst_index": worst,
             "best_return": returns[best], "worst_return": returns[worst],
@@ -196,8 +201,8 @@ def micro_feedback(name: str, reward: Any, episodes: Sequence[EpisodeRecord], sa
             "corr_local_reward_se_share": _corr(lr, sh), "corr_local_reward_per": _corr(lr, pe)}
     data["share_misaligned"] = bool(data["corr_local_reward_se_share"] <= 0.1)
     data["per_misaligned"] = bool(data["corr_local_reward_per"] >= -0.1)
-    notes = [f"Across the sampled UAV-steps, the agent-specific reward (r_m minus the team mean) correlates "
-             f"{data['corr_local_reward_se_share']:+.2f} with the UAV's SE share and "
+    notes = [f"Across all UAV-steps of these episodes, relative to the team mean of each step, the UAV's reward "
+             f"correlates {data['corr_local_reward_se_share']:+.2f} with its SE share and "
              f"{data['corr_local_reward_per']:+.2f} with its PER."]
     if data["share_misaligned"]:
         notes.append("UAVs that serve more of the users' SE are not rewarded more than the others.")
