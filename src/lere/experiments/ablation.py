@@ -3,8 +3,6 @@ without context (Table planner_context_ablation); FM training, FM tests."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from lere.experiments import paper_values
@@ -31,8 +29,10 @@ def run(ctx: ReproContext) -> ExperimentOutput:
     measured = {name: _test(results[job.key]) for name, job in structure.items()}
     for variant in ("w/o Macro", "w/o Micro", "w/o Logic"):
         measured[variant] = best_metrics(evolution_run(ctx, variant))
-    rows = [[name, measured[name]["S_ep"], paper_values.ABLATION[name]["S_ep"], measured[name]["PER_ep"],
-             paper_values.ABLATION[name]["PER_ep"]] for name in paper_values.ABLATION]
+    none = {"S_ep": "--", "PER_ep": "--"}  # no candidate of the run trained
+    rows = [[name, (measured[name] or none)["S_ep"], paper_values.ABLATION[name]["S_ep"],
+             (measured[name] or none)["PER_ep"], paper_values.ABLATION[name]["PER_ep"]]
+            for name in paper_values.ABLATION]
     out = ExperimentOutput(key="ablation", title="Reward-structure, feedback and context ablations "
                                                   "(Tables ablation, planner_context_ablation)")
     out.tables.append(Table(
@@ -45,10 +45,10 @@ def run(ctx: ReproContext) -> ExperimentOutput:
         per_round = round_best_metrics(evolution_run(ctx, variant))
         paper = paper_values.EVOLUTION_ABLATION[variant]
         for metric in ("S_ep", "PER_ep"):
-            ours = [r[metric] for r in per_round]
+            ours = [None if r is None else r[metric] for r in per_round]
             row: list = [variant, metric]
             for i in range(max(len(ours), len(paper[metric]))):
-                row.append(ours[i] if i < len(ours) and math.isfinite(ours[i]) else "--")
+                row.append(ours[i] if i < len(ours) and ours[i] is not None else "--")
                 row.append(paper[metric][i] if i < len(paper[metric]) else "--")
             evo_rows.append(row)
     n_rounds = max(len(r) for r in evo_rows) // 2 - 1

@@ -16,15 +16,18 @@ def run(ctx: ReproContext) -> ExperimentOutput:
         result = evolution_run(ctx, variant)
         acc = result.accounting
         paper = paper_values.EFFICIENCY[variant]
-        rows.append([variant, acc["queries"], paper["queries"], acc["prompt_tokens"] + acc["completion_tokens"],
-                     paper["tokens"], 100.0 * acc["executability_rate"], paper["executability"],
-                     100.0 * acc["rlac_pass_rate"] if variant == "LERE" else "--", best_metrics(result)["S_ep"],
-                     acc["wall_time_s"]])
+        best = best_metrics(result)
+        rates = {k: "--" if acc[k] is None else 100.0 * acc[k] for k in ("executability_rate", "rlac_pass_rate")}
+        rows.append([variant, acc["llm_queries"], paper["queries"], acc["replies"], acc["total_tokens"], paper["tokens"],
+                     rates["executability_rate"], paper["executability"],
+                     rates["rlac_pass_rate"] if variant == "LERE" else "--", "--" if best is None else best["S_ep"],
+                     float(acc["wall_s"])])
     out = ExperimentOutput(key="efficiency", title="Reward-design efficiency (Section VIII-D)")
     out.tables.append(Table(
         name="efficiency", caption="Queries and tokens of the whole reward-design process; executability rate = "
                                    "candidates that parse and load / candidates generated",
-        columns=["method", "queries", "queries paper", "tokens", "tokens paper", "executability %",
+        columns=["method", "LLM queries", "queries paper", "candidates generated", "tokens", "tokens paper",
+                 "executability %",
                  "executability % paper", "RLAC pass %", "best S_ep", "wall time [s]"], rows=rows))
     if designer == "offline":
         out.notes.append("These runs used the offline designer (a deterministic rule-based reward editor in this "

@@ -37,16 +37,14 @@ def evolution_run(ctx: ReproContext, variant: str) -> Any:
     return runner(cfg, out, seed=ctx.seed, resume=out.exists(), progress=ctx.progress)
 
 
-def round_best_metrics(result: Any) -> list[dict[str, float]]:
-    """Best candidate's test S_ep / PER_ep per round (initial round first); NaN where a round trained nothing."""
-    rows = []
-    for rnd in result.rounds:
-        best = rnd.best_metrics
-        rows.append({"S_ep": float(best["S_ep"]) if best else float("nan"),
-                     "PER_ep": float(best["PER_ep"]) if best else float("nan")})
-    return rows
+def round_best_metrics(result: Any) -> list[dict[str, float] | None]:
+    """R_i*'s test S_ep / PER_ep per round (initial round first); None where a round trained nothing."""
+    return [None if best is None else {"S_ep": float(best["S_ep"]), "PER_ep": float(best["PER_ep"])}
+            for best in result.per_round_best]
 
 
-def best_metrics(result: Any) -> dict[str, float]:
-    """Test S_ep / PER_ep of the historical best reward R_opt."""
+def best_metrics(result: Any) -> dict[str, float] | None:
+    """Test S_ep / PER_ep of the historical best reward R_opt (None when no candidate ever trained)."""
+    if not result.best_metrics:
+        return None
     return {"S_ep": float(result.best_metrics["S_ep"]), "PER_ep": float(result.best_metrics["PER_ep"])}
