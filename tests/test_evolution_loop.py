@@ -32,11 +32,39 @@ SELECTION_TRAINER = f"{HERE}:selection_trainer"
 POLICY_CHOICES = ("hover", "random", "hover+noise")
 
 
-def _eval_row(ev, episode):
-    keys = [k for k in ev.terms[0] if k != "return"]
-    return {"episode": episode, "S_ep_mean": ev.S_ep_mean, "PER_ep_mean": ev.PER_ep_mean,
-            "return_mean": float(np.mean(ev.returns)),
-            **{k: float(np.mean([t[k] for t in ev.terms])) for k in keys}}
+def _episodes(policy, reward, sc, motion, seeds, realizations, keep_records=False):
+    """Run ``policy`` on the test seeds: S_ep, PER_ep, per-episode reward statistics (torch-free, fast)."""
+    from lere.env import UavCellFreeEnv
+
+    env = UavCellFreeEnv(sc, motion=motion, reward=reward, realizations=realizations, keep_records=keep_records)
+    rows, records = [], []
+    for s in seeds:
+        obs = env.reset_arrays(seed=s)
+        policy.reset(env)
+        totals, sums, done = np.zeros(env.n_agents), {}, False
+        while not done:
+            obs, r, done, info = env.step_arrays(policy.act(obs, env))
+            totals += r
+            b = info["reward_terms"]
+            for kind, terms in (("global", b.global_terms), ("local", b.local_terms)):
+                for k, v in terms.items():
+                    sums[f"{kind}/{k}"] = sums.get(f"{kind}/{k}", 0.0) + np.broadcast_to(v, (env.n_agents,))
+        row = {**env.episode_metrics(), "return": float(totals.mean()), "return_var": float(totals.var())}
+        for key, total in sums.items():
+            per_agent = total / sc.episode_length
+            row[f"{key}/mean"], row[f"{key}/var"] = float(per_agent.mean()), float(per_agent.var())
+        rows.append(row)
+        if keep_records:
+            records.append(env.episode_record())
+    return rows, records
+
+
+def _eval_row(rows, episode):
+    keys = [k for k in rows[0] if k.startswith(("global/", "local/")) or k == "return_var"]
+    return {"episode": episode, "S_ep_mean": float(np.mean([r["S_ep"] for r in rows])),
+            "PER_ep_mean": float(np.mean([r["PER_ep"] for r in rows])),
+            "return_mean": float(np.mean([r["return"] for r in rows])),
+            **{k: float(np.mean([r[k] for r in rows])) for k in keys}}
 
 
 def selection_trainer(job):
@@ -44,7 +72,6 @@ def selection_trainer(job):
     from lere.baselines import make_policy
     from lere.evolution.bank import NoisyPolicy
     from lere.evolution.training import DiagnosticReward, evaluation_entry
-    from lere.marl import evaluate
     from lere.rewards import load_reward
 
     def policy(name):
@@ -57,20 +84,20 @@ def selection_trainer(job):
     sc = job.config.scenario
     best, evaluations, history = None, [], []
     for k, name in enumerate(POLICY_CHOICES):
-        ev = evaluate(policy(name), sc, motion=job.motion, seeds=(job.seed + 77,),
-                      realizations=sc.radio.realizations, reward=diag)
-        ret = float(ev.returns[0])
-        history.append({"episode": k + 1, "S_ep": ev.S_ep_mean, "PER_ep": ev.PER_ep_mean, "return": ret})
-        if best is None or ret > best[0]:
-            best = (ret, name, ev)
+        rows, _ = _episodes(policy(name), diag, sc, job.motion, (job.seed + 77,), sc.radio.realizations)
+        history.append({"episode": k + 1, "S_ep": rows[0]["S_ep"], "PER_ep": rows[0]["PER_ep"],
+                        "return": rows[0]["return"]})
+        if best is None or rows[0]["return"] > best[0]:
+            best = (rows[0]["return"], name, rows)
         evaluations.append(evaluation_entry(_eval_row(best[2], k + 1), reward.weights))
-    final = evaluate(policy(best[1]), sc, motion=job.motion, episodes=job.eval_episodes,
-                     seed=job.eval_seed, keep_records=True, reward=reward)
+    seeds = tuple(range(job.eval_seed, job.eval_seed + job.eval_episodes))
+    rows, records = _episodes(policy(best[1]), reward, sc, job.motion, seeds, sc.radio.eval_realizations, True)
     paths = []
-    for rec, seed in zip(final.records, final.seeds):
+    for rec, seed in zip(records, seeds):
         paths.append(f"eval/seed_{seed}.npz")
         rec.save(Path(job.out) / paths[-1])
-    return {"status": "ok", "S_ep": final.S_ep_mean, "PER_ep": final.PER_ep_mean, "chosen": best[1],
+    return {"status": "ok", "S_ep": float(np.mean([r["S_ep"] for r in rows])),
+            "PER_ep": float(np.mean([r["PER_ep"] for r in rows])), "chosen": best[1],
             "eval_records": paths, "evaluations": evaluations, "history": history, "policy_dir": "."}
 
 
@@ -84,8 +111,15 @@ def tiny_config(**evo) -> LereConfig:
 
 
 @pytest.fixture(scope="module")
-def bank(tmp_path_factory):
-    return collect_bank(tiny_config(), tmp_path_factory.mktemp("bank"), seed=0)
+def bank_dir(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("bank")
+    collect_bank(tiny_config(), folder, seed=0)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def bank(bank_dir):
+    return collect_bank(tiny_config(), bank_dir, seed=0)  # reloaded from disk, not collected again
 
 
 @pytest.fixture(scope="module")
@@ -209,8 +243,10 @@ import sys
 sys.path.insert(0, {tests!r})
 from test_evolution_loop import tiny_config, SELECTION_TRAINER
 from lere.evolution import run_lere
+from lere.evolution.bank import collect_bank
 if __name__ == "__main__":
-    run_lere(tiny_config(), {out!r}, seed=0, resume=True, progress=False, trainer=SELECTION_TRAINER)
+    bank = collect_bank(tiny_config(), {bank_dir!r}, seed=0)
+    run_lere(tiny_config(), {out!r}, seed=0, resume=True, progress=False, trainer=SELECTION_TRAINER, bank=bank)
 """
 
 
@@ -219,10 +255,10 @@ def _snapshot(out: Path) -> dict[str, int]:
             if p.is_file() and p.name in ("reply.json", "screen.json", "result.json", "round.json", "reward.py")}
 
 
-def test_resume_after_a_kill_redoes_nothing_that_finished(tmp_path, lere_run):
+def test_resume_after_a_kill_redoes_nothing_that_finished(tmp_path, lere_run, bank, bank_dir):
     out = tmp_path / "killed"
     script = tmp_path / "run.py"
-    script.write_text(KILL_SCRIPT.format(tests=str(Path(__file__).parent), out=str(out)))
+    script.write_text(KILL_SCRIPT.format(tests=str(Path(__file__).parent), out=str(out), bank_dir=str(bank_dir)))
     proc = subprocess.Popen([sys.executable, str(script)], start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     target = out / "rounds" / "r0" / "c0" / "job" / "result.json"
@@ -234,7 +270,7 @@ def test_resume_after_a_kill_redoes_nothing_that_finished(tmp_path, lere_run):
     proc.wait()
     before = _snapshot(out)
     assert before and not (out / "result.json").exists()
-    res = run_lere(tiny_config(), out, seed=0, resume=True, progress=False, trainer=SELECTION_TRAINER)
+    res = run_lere(tiny_config(), out, seed=0, resume=True, progress=False, trainer=SELECTION_TRAINER, bank=bank)
     after = _snapshot(out)
     assert all(after[k] == v for k, v in before.items())  # finished steps were not redone
     assert res.best_code == lere_run.best_code and res.best_metrics == lere_run.best_metrics

@@ -84,12 +84,13 @@ def _failed(job: TrainJob, status: str, error: str, started: float) -> dict[str,
 def run_job(job: TrainJob) -> dict[str, Any]:
     """Train one candidate in this process (one thread) and write ``result.json``; never raises."""
     started = time.time()
+    # one thread per job: BLAS, OpenMP (torch reads OMP_NUM_THREADS when it is first imported) and numba;
+    # a torch imported before this point (the Ray worker's own) is pinned explicitly
     for var in _THREAD_VARS:
         os.environ[var] = "1"
     try:
-        import torch
-
-        torch.set_num_threads(1)
+        if "torch" in sys.modules:
+            sys.modules["torch"].set_num_threads(1)
         outcome = dict(_resolve(job.trainer)(job))
         outcome.setdefault("status", "ok")
         outcome.update(name=job.name, wall_s=time.time() - started)
