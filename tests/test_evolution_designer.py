@@ -51,6 +51,11 @@ class ChatServer:
                 body = json.loads(self.rfile.read(length))
                 server.requests.append(body)
                 action = server.script.pop(0) if server.script else "good"
+                if action == "old_server":  # knows only max_tokens, like older local servers
+                    if "max_completion_tokens" in body:
+                        return self._send(400, {"error": {"message": "Unrecognized request argument supplied: "
+                                                                     "max_completion_tokens"}})
+                    action = "good"
                 if action == "stall":
                     time.sleep(1.5)
                     return self._send(200, server.completion(body, GOOD_REPLY))
@@ -194,3 +199,13 @@ def test_missing_key_without_local_endpoint_is_a_clear_error(monkeypatch):
     cfg = EvolutionConfig(designer="openai")
     with pytest.raises(ValueError, match="OPENAI_API_KEY"):
         OpenAIDesigner(cfg, Budget.for_config(cfg))
+
+
+def test_server_without_max_completion_tokens_gets_max_tokens(tmp_path):
+    with ChatServer(["old_server", "old_server", "old_server"]) as server:
+        d, budget = designer(server, tmp_path, max_retries=0)  # the switch is not a retry of a failure
+        assert d.propose(request()).attempts == 2
+        assert d.propose(request(1)).attempts == 1
+    sent = server.requests
+    assert "max_completion_tokens" in sent[0] and sent[1]["max_tokens"] == 8192 and "max_completion_tokens" not in sent[2]
+    assert budget.queries == 3

@@ -155,8 +155,9 @@ class OpenAIDesigner:
 
     Retries (bounded by ``max_retries``) on timeouts, connection errors, 408/409/429 and 5xx, with
     exponential backoff from ``retry_backoff`` (a ``Retry-After`` header wins, capped at 60 s); other
-    errors fail at once. The budget is checked before every request. Every request, reply, error and
-    usage record goes to ``log_dir`` as one JSON file per attempt.
+    errors fail at once. The reply cap is sent as ``max_completion_tokens``; a server that rejects that
+    name gets ``max_tokens`` from then on. The budget is checked before every request. Every request,
+    reply, error and usage record goes to ``log_dir`` as one JSON file per attempt.
     """
 
     is_llm = True
@@ -178,6 +179,9 @@ class OpenAIDesigner:
         # The SDK's own retries are off: ours are counted against the budget and logged.
         self._client = openai.OpenAI(api_key=key or "not-needed", base_url=config.base_url or None,
                                      timeout=config.request_timeout, max_retries=0)
+        # OpenAI's current name for the reply cap; servers that only know the older ``max_tokens``
+        # reject it with a 400 naming the parameter, and from then on get ``max_tokens``
+        self._cap_param = "max_completion_tokens"
 
     def _log(self, record: dict[str, Any]) -> None:
         if self._log_dir is None:
@@ -200,17 +204,18 @@ class OpenAIDesigner:
     def propose(self, request: DesignRequest) -> DesignReply:
         cfg = self._config
         messages = [dict(m) for m in request.messages]
-        body = {"model": cfg.model, "messages": messages, "temperature": cfg.temperature,
-                "max_completion_tokens": cfg.max_reply_tokens}
         estimate = estimate_tokens(messages)
         errors: list[str] = []
-        used_prompt = used_completion = 0
-        for attempt in range(cfg.max_retries + 1):
+        attempt = retries = 0
+        while True:
+            attempt += 1
+            body = {"model": cfg.model, "messages": messages, "temperature": cfg.temperature,
+                    self._cap_param: cfg.max_reply_tokens}
             self._budget.check(estimate)
             self._budget.count_query()
             started = time.time()
             entry: dict[str, Any] = {"round": request.round_index, "candidate": request.candidate_index,
-                                     "attempt": attempt + 1, "request": body, "started": started}
+                                     "attempt": attempt, "request": body, "started": started}
             try:
                 response = self._client.chat.completions.create(**body)
                 data = response.model_dump(mode="json")
@@ -219,22 +224,27 @@ class OpenAIDesigner:
                 if not isinstance(text, str):
                     raise ValueError("the reply has no message content")
             except Exception as exc:  # classified below; anything unexpected is not retried
+                switch = self._rejects_cap_param(exc)
                 retry = self._retryable(exc)
-                entry.update(error=f"{type(exc).__name__}: {exc}", retry=retry, seconds=time.time() - started)
+                entry.update(error=f"{type(exc).__name__}: {exc}", retry=retry or switch,
+                             seconds=time.time() - started)
                 self._log(entry)
                 errors.append(f"{type(exc).__name__}: {str(exc)[:200]}")
+                if switch:  # not a failure of the server: resend at once with the older parameter name
+                    self._cap_param = "max_tokens"
+                    continue
                 if not retry:
-                    raise DesignerError(f"request failed: {errors[-1]}", attempt + 1, used_prompt,
-                                        used_completion) from exc
-                if attempt < cfg.max_retries:
-                    self._sleep(self._retry_delay(attempt, exc))
+                    raise DesignerError(f"request failed: {errors[-1]}", attempt) from exc
+                if retries >= cfg.max_retries:
+                    raise DesignerError(f"no reply after {cfg.max_retries} retries; last error {errors[-1]}",
+                                        attempt) from exc
+                self._sleep(self._retry_delay(retries, exc))
+                retries += 1
                 continue
             usage = response.usage
             prompt_tokens = int(usage.prompt_tokens) if usage is not None else estimate
             completion_tokens = (int(usage.completion_tokens) if usage is not None
                                  else math.ceil(len(text) / 3))
-            used_prompt += prompt_tokens
-            used_completion += completion_tokens
             self._budget.charge(prompt_tokens, completion_tokens)
             entry.update(response=data, usage={"prompt_tokens": prompt_tokens,
                                                "completion_tokens": completion_tokens,
@@ -243,9 +253,11 @@ class OpenAIDesigner:
             self._log(entry)
             return DesignReply(text=text, finish_reason=choice.finish_reason, designer=self.name,
                                model=str(response.model or cfg.model), prompt_tokens=prompt_tokens,
-                               completion_tokens=completion_tokens, attempts=attempt + 1)
-        raise DesignerError(f"no reply after {cfg.max_retries} retries; last error {errors[-1]}",
-                            cfg.max_retries + 1, used_prompt, used_completion)
+                               completion_tokens=completion_tokens, attempts=attempt)
+
+    def _rejects_cap_param(self, exc: Exception) -> bool:
+        return (self._cap_param == "max_completion_tokens" and isinstance(exc, self._openai.BadRequestError)
+                and "max_completion_tokens" in str(exc))
 
     def _retryable(self, exc: Exception) -> bool:
         o = self._openai
