@@ -26,6 +26,7 @@ that finished (a training job killed half-way continues from its last checkpoint
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import json
 import logging
 import time
@@ -625,6 +626,8 @@ def _start(config: LereConfig, out: Path, seed: int, resume: bool, designer: Des
         wall_before = float(meta.get("wall_s", 0.0))
     elif out.is_dir() and any(out.iterdir()):
         raise FileExistsError(f"{str(out)!r} is not empty and holds no evolution run; choose another --out")
+    if config.evolution.backend == "ray" and importlib.util.find_spec("ray") is None:
+        raise ValueError("evolution.backend = 'ray' needs Ray: pip install 'lere[ray]' (or use backend 'local')")
     # the designer first: a missing API key must not leave a half-made run directory behind
     budget = Budget.for_config(config.evolution, out / "budget.json")
     if designer is None:
