@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -168,7 +169,10 @@ def test_prompts_carry_planner_history_and_all_feedback(lere_run):
     assert "Reflective evolution (round 1)" in reflection and "R_opt (historical best)" in reflection
     for kind in ("Macro feedback", "Micro feedback", "Logic feedback"):
         assert kind in reflection
-    assert "$" not in reflection.replace("$$", "")
+    # every message actually sent in the run has every placeholder filled
+    for reply in out.rglob("reply.json"):
+        for message in json.loads(reply.read_text())["messages"]:
+            assert not re.search(r"\$[A-Za-z_{]", message["content"]), reply
     system = messages(out, 1)[0]["content"]
     assert "ctx.c.exec_se_share" in system and "Hybrid reward structure" in system
 
