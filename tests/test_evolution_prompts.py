@@ -75,6 +75,10 @@ def test_system_message_is_generated_from_the_code():
     assert inspect.getsource(components.exec_se_share) in text
     assert NAMED_REWARDS["human"].strip() in text
     assert "3 quadrotor UAVs" in text and "7 ground users" in text and "T = 40" in text and "last 4 slots" in text
+    from lere.env import actions, observation
+
+    assert inspect.getdoc(actions).strip() in text and inspect.getdoc(observation).strip() in text
+    assert f"{observation.observation_dim(sc)} features" in text and "ue_rel (21)" in text  # 3K, K = 7
     assert "ideal-motion" in system_message(sc, "im")
     with pytest.raises(ValueError, match="motion"):
         system_message(sc, "teleport")

@@ -1,9 +1,10 @@
 """The designer's view of the task, generated from the code itself so that it never drifts.
 
 The system message is the role and task description (values from the actual :class:`ScenarioConfig`),
-the environment context (every :class:`~lere.env.record.StepRecord` field with its docstring, the
-``ctx.c`` component library with its docstrings and the library's source) and the hybrid reward
-structure with a real, screened reward as the example.
+the environment context (the action mapping and observation layout from the env modules' docs and
+the actual layout, every :class:`~lere.env.record.StepRecord` field with its docstring, the ``ctx.c``
+component library with its docstrings and the library's source) and the hybrid reward structure
+with a real, screened reward as the example.
 """
 
 from __future__ import annotations
@@ -15,8 +16,8 @@ from functools import cache
 
 from lere.config import ScenarioConfig
 
-__all__ = ["EXAMPLE_REWARD", "step_record_fields", "component_docs", "component_source", "metrics_text",
-           "system_message"]
+__all__ = ["EXAMPLE_REWARD", "step_record_fields", "component_docs", "component_source", "agent_interface",
+           "metrics_text", "system_message"]
 
 EXAMPLE_REWARD: str = "human"
 """the named reward shown as the example of a valid module (a baseline, not a hint at the answer)"""
@@ -68,6 +69,16 @@ def component_source() -> str:
     return "\n".join(lines[start - 1:]).strip("\n")
 
 
+def agent_interface(scenario: ScenarioConfig) -> dict[str, str]:
+    """What an agent acts with and sees: the action-mapping and observation docs, the actual layout."""
+    from lere.env import actions, observation
+
+    layout = observation.observation_layout(scenario)
+    blocks = ", ".join(f"{name} ({sl.stop - sl.start})" for name, sl in layout)
+    return {"action_mapping": inspect.getdoc(actions).strip(), "obs_dim": str(observation.observation_dim(scenario)),
+            "obs_blocks": blocks, "observation_doc": inspect.getdoc(observation).strip()}
+
+
 def metrics_text(scenario: ScenarioConfig) -> str:
     """The two task metrics, with the configured window."""
     return (f"- S_ep: the users' average downlink SE over the last {scenario.se_window} slots of an episode "
@@ -101,7 +112,7 @@ def system_message(scenario: ScenarioConfig, motion: str = "fm") -> str:
              motion_description=_motion_text(motion), d_min=f"{scenario.min_separation:g}",
              metrics=metrics_text(scenario)),
         fill("environment", step_fields=step_fields, component_list=components,
-             component_source=component_source()),
+             component_source=component_source(), **agent_interface(scenario)),
         fill("reward_structure", example_reward=NAMED_REWARDS[EXAMPLE_REWARD].strip("\n"),
              output_contract=fill("output_contract")),
     ]
