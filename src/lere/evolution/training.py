@@ -10,6 +10,7 @@ cover the local metrics too, which is what macro feedback reports.
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -70,6 +71,8 @@ def train_candidate(job: TrainJob) -> dict[str, Any]:
     reward = load_reward(job.reward_code, name=job.name)
     out = Path(job.out)
     train_dir = out / "train"
+    if train_dir.is_dir() and not (train_dir / "run.json").is_file():
+        shutil.rmtree(train_dir)  # killed before the trainer's first run.json: nothing to resume from
     result = train(job.config, DiagnosticReward(reward), motion=job.motion, episodes=job.episodes, seed=job.seed,
                    out=train_dir, resume=(train_dir / "run.json").is_file(), progress=False, threads=1)
     ev = evaluate(result.agent.policy(), job.config.scenario, motion=job.motion, episodes=job.eval_episodes,
