@@ -339,3 +339,24 @@ def test_cli_argument_errors(tmp_path, capsys, monkeypatch):
     assert "--no-micro" in capsys.readouterr().err
     assert main(["evolve", "--preset", "smoke"]) == 2
     assert "--out" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_cli_smoke_preset_resumes_after_a_kill_mid_training(tmp_path):
+    from lere.cli import main
+
+    out = tmp_path / "killed"
+    lere = Path(sys.executable).with_name("lere")
+    proc = subprocess.Popen([str(lere), "evolve", "--preset", "smoke", "--out", str(out), "--quiet"],
+                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 300
+    while not list(out.glob("rounds/r0/c*/job/train/checkpoint.pt")) and proc.poll() is None \
+            and time.time() < deadline:
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+    os.killpg(proc.pid, signal.SIGKILL)  # MADDPG workers included, mid-training
+    proc.wait()
+    assert not (out / "result.json").exists()
+    assert main(["evolve", "--resume", str(out), "--quiet"]) == 0
+    res = load_result(out)
+    assert res.accounting["trained"] == 4 and res.best_code is not None
