@@ -116,3 +116,27 @@ def test_bank_validation():
         EpisodeBank((ep, EpisodeRecord(arrays=ep.arrays, meta={"id": "x"})))
     with pytest.raises(ValueError, match="well_fraction"):
         make_bank(2).split(0.7)
+
+
+def test_bank_is_collected_once_per_scenario(tmp_path):
+    from lere.config import EvolutionConfig, LereConfig, RadioParams, ScenarioConfig
+    from lere.evolution.bank import BANK_POLICIES, collect_bank
+
+    def cfg(n_ues):
+        sc = ScenarioConfig(n_uavs=2, n_ues=n_ues, episode_length=3, se_window=1,
+                            radio=RadioParams(realizations=4, eval_realizations=4))
+        return LereConfig(scenario=sc, evolution=EvolutionConfig(rlac_episodes_per_policy=1))
+
+    bank = collect_bank(cfg(4), tmp_path)
+    assert len(bank.episodes) == len(BANK_POLICIES)
+    assert [ep.meta["id"] for ep in bank.episodes][:3] == ["random-0", "hover-0", "kmeans-ppa-0"]
+    stamp = (tmp_path / "hover-0.npz").stat().st_mtime_ns
+    again = collect_bank(cfg(4), tmp_path)                   # same scenario: reloaded, not collected
+    assert (tmp_path / "hover-0.npz").stat().st_mtime_ns == stamp
+    assert np.array_equal(again.episodes[1].arrays["se"], bank.episodes[1].arrays["se"])
+    other = collect_bank(cfg(5), tmp_path)                   # another scenario: collected anew
+    assert other.episodes[1].arrays["se"].shape == (3, 5)
+    # noisy K-means-PPA differs from K-means-PPA on the same layout; hover keeps the UAVs' targets
+    by = {ep.meta["id"]: ep for ep in other.episodes}
+    assert not np.array_equal(by["kmeans-ppa-0"].arrays["q_tgt"], by["kmeans-ppa+noise-0"].arrays["q_tgt"])
+    assert np.array_equal(by["kmeans-ppa-0"].arrays["ue_pos"], by["kmeans-ppa+noise-0"].arrays["ue_pos"])

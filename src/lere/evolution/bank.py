@@ -85,8 +85,10 @@ def collect_bank(config: LereConfig, folder: Path, seed: int = 0, progress: bool
     for (name, noisy, e), ep_id in zip(tqdm(plan, desc="RLAC bank", unit="ep", disable=not progress), ids):
         path = folder / f"{ep_id}.npz"
         if path.is_file():
-            episodes.append(EpisodeRecord.load(path))
-            continue
+            record = EpisodeRecord.load(path)
+            if record.meta.get("bank_key") == key:  # an episode of this very bank, from an interrupted run
+                episodes.append(record)
+                continue
         policy = make_policy(name, seed=seed)
         if noisy:
             policy = NoisyPolicy(policy, evo.rlac_noise_std, seed=seed + 1)
@@ -96,7 +98,7 @@ def collect_bank(config: LereConfig, folder: Path, seed: int = 0, progress: bool
         while not done:
             obs, _, done, _ = env.step_arrays(policy.act(obs, env))
         record = env.episode_record(meta={"id": ep_id, "policy": name, "noisy": noisy, "bank_seed": seed,
-                                          "episode": e})
+                                          "episode": e, "bank_key": key})
         record.save(path)
         episodes.append(record)
     atomic_write_json(manifest_path, {"key": key, "complete": True, "ids": ids})
