@@ -350,6 +350,9 @@ class EvolutionConfig:
     logic: bool = param(True, "use RLAC logic feedback (ablation: False)")
     context: bool = param(True, "keep the history context across rounds (ablation: False)")
 
+    def __post_init__(self) -> None:
+        _validate(self)
+
     @property
     def rounds(self) -> int:
         """Evolution rounds after the initial one for the configured method."""
