@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from lere.config import ConfigError, EvolutionConfig, LereConfig, config_from_dict
+from lere.config import ConfigError, EvolutionConfig, LereConfig
 from lere.evolution.presets import EVOLVE_PRESETS, apply_evolve_preset
 
 
@@ -27,10 +27,16 @@ def test_bad_values_name_the_field(kwargs, field):
         EvolutionConfig(**kwargs)
 
 
-@pytest.mark.parametrize("name", sorted(EVOLVE_PRESETS))
-def test_presets_apply_to_a_valid_config(name):
-    cfg = apply_evolve_preset(LereConfig(), name)
-    assert cfg == config_from_dict(LereConfig, {}) or cfg.evolution.train_episodes != 200 or name == "paper"
-    assert cfg.scenario.se_window <= cfg.scenario.episode_length
+def test_presets_override_only_budgets():
+    smoke, paper = apply_evolve_preset(LereConfig(), "smoke"), apply_evolve_preset(LereConfig(), "paper")
+    assert smoke.scenario.episode_length == 8 and smoke.evolution.train_episodes == 2
+    assert smoke.scenario.radio.n_antennas == paper.scenario.radio.n_antennas == 6   # physics untouched
+    assert paper.scenario.episode_length == 100                                       # the paper's T
+    assert (paper.evolution.rounds, paper.evolution.per_round) == (3, 3)
+    eureka = paper.evolution.__class__(**{**vars(paper.evolution), "method": "eureka"})
+    assert (eureka.rounds, eureka.per_round) == (5, 16)
+    for name in EVOLVE_PRESETS:
+        cfg = apply_evolve_preset(LereConfig(), name)
+        assert cfg.scenario.se_window <= cfg.scenario.episode_length
     with pytest.raises(ValueError, match="preset"):
         apply_evolve_preset(LereConfig(), "huge")
