@@ -187,7 +187,7 @@ def test_budget_is_enforced_before_sending(tmp_path):
         assert len(server.requests) == 1
     with ChatServer(["good"]) as server:
         msgs = request().messages
-        limit = 8192 + estimate_tokens(msgs) - 1  # one token short of prompt estimate + reply reserve
+        limit = 16_384 + estimate_tokens(msgs) - 1  # one token short of prompt estimate + reply reserve
         d, _ = designer(server, tmp_path / "b", max_tokens_total=limit)
         with pytest.raises(BudgetExceeded, match="max_tokens_total"):
             d.propose(request())
@@ -207,5 +207,5 @@ def test_server_without_max_completion_tokens_gets_max_tokens(tmp_path):
         assert d.propose(request()).attempts == 2
         assert d.propose(request(1)).attempts == 1
     sent = server.requests
-    assert "max_completion_tokens" in sent[0] and sent[1]["max_tokens"] == 8192 and "max_completion_tokens" not in sent[2]
+    assert "max_completion_tokens" in sent[0] and sent[1]["max_tokens"] == 16_384 and "max_completion_tokens" not in sent[2]
     assert budget.queries == 3

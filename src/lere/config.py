@@ -326,8 +326,8 @@ class EvolutionConfig:
     temperature: float = param(1.0, "sampling temperature", 0.0, 2.0)
     max_queries: int = param(200, "hard cap on LLM requests per run", 1, None)
     max_tokens_total: int = param(5_000_000, "hard cap on prompt+completion tokens per run", 1, None)
-    max_reply_tokens: int = param(8192, "max completion tokens per request (also reserved against "
-                                  "max_tokens_total before sending)", 1, None)
+    max_reply_tokens: int = param(16_384, "max completion tokens per request, reasoning included (also "
+                                  "reserved against max_tokens_total before sending)", 1, None)
     request_timeout: float = param(120.0, "per-request timeout [s]", 0.0, None, lo_open=True)
     max_retries: int = param(4, "retries on 408/429/5xx and timeouts", 0, 20)
     retry_backoff: float = param(2.0, "first retry delay, doubled per retry (Retry-After wins) [s]", 0.0, None)
