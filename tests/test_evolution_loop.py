@@ -27,6 +27,7 @@ from lere.evolution import OfflineDesigner, load_result, run_eureka, run_lere
 from lere.evolution.bank import collect_bank
 from lere.evolution.designers import DesignRequest
 from lere.evolution.extract import extract_reward_code
+from lere.evolution.offline import parse_weights
 
 HERE = __name__
 SELECTION_TRAINER = f"{HERE}:selection_trainer"
@@ -177,6 +178,13 @@ def test_prompts_carry_planner_history_and_all_feedback(lere_run):
     assert "ctx.c.exec_se_share" in system and "Hybrid reward structure" in system
 
 
+def test_no_candidate_is_trained_twice(lere_run):
+    codes = [c["code"] for r in lere_run.rounds for c in r["candidates"]]
+    keys = [tuple(sorted(parse_weights(code)["global"].items())) + tuple(sorted(parse_weights(code)["local"].items()))
+            for code in codes]
+    assert len(set(keys)) == len(keys)
+
+
 def test_offline_designer_edits_follow_the_feedback(lere_run):
     out = lere_run.out
     r1 = json.loads((out / "rounds" / "r1" / "round.json").read_text())
@@ -196,7 +204,7 @@ def _request(feedback, r=1, c=0):
 
 
 def test_offline_designer_rules_are_deterministic():
-    from lere.evolution.offline import PLANNER_GENOMES, parse_weights, render_reward
+    from lere.evolution.offline import PLANNER_GENOMES, render_reward
 
     base = {"name": "b", "code": render_reward(PLANNER_GENOMES[0]), "S_ep": 1.0, "PER_ep": 0.3}
     macro = {"per_high": True, "disparity_high": True, "dominant_component": "global:S_dl", "dominant_share": 0.5,
@@ -213,6 +221,11 @@ def test_offline_designer_rules_are_deterministic():
     assert repaired["local"]["P_c"] == pytest.approx(-0.5) and repaired["global"]["S_dl"] == pytest.approx(1.3 * 1.2)
     codes = {d.propose(_request(None, r=0, c=c)).text for c in range(6)}
     assert len(codes) == 6  # planner templates, then jittered ones
+    # a reward that was already trained is never proposed again
+    first = extract_reward_code(reply.text).code
+    again = d.propose(_request({"base": base, "macro": macro, "tried": [first], "stagnation": 2}))
+    assert parse_weights(extract_reward_code(again.text).code) != w and "already trained" in again.text
+    assert set(parse_weights(extract_reward_code(again.text).code)["local"]) == set(w["local"])  # same terms
 
 
 def test_eureka_run_has_no_rlac_and_replaces_the_history(tmp_path, bank):

@@ -188,9 +188,13 @@ class _Run:
         if self.method == "lere" and self.evo.context and opt is not None and (
                 latest is None or opt.s_ep > latest["S_ep"]):
             base = {"name": opt.best_name, "code": opt.best_code, "S_ep": opt.s_ep, "PER_ep": opt.per_ep}
+        tried = [c["code"] for i in range(r) for c in self._prev(i + 1)["candidates"] if c["code"] is not None]
+        # rounds since R_opt last improved (0: the last round produced it)
+        stagnation = 0 if opt is None else r - 1 - opt.round_index
         if self.method == "eureka":
-            return {"base": base, "macro": fb.get("macro"), "execution": fb.get("execution", [])}
-        return {"base": base,
+            return {"base": base, "macro": fb.get("macro"), "execution": fb.get("execution", []),
+                    "tried": tried, "stagnation": stagnation}
+        return {"tried": tried, "stagnation": stagnation, "base": base,
                 "macro": fb.get("macro") if self.evo.macro else None,
                 "micro": fb.get("micro") if self.evo.micro else None,
                 "logic": fb.get("logic", []) if self.evo.logic else [],

@@ -13,7 +13,9 @@ paper's evolution case (Table "Hybrid Reward Evolution"):
 * position error not penalised per UAV (micro) -> strengthen the flight penalty;
 * a dominant non-SE term (macro) -> halve it; a busy hard boundary penalty -> the smooth barrier;
 * an RLAC failure (logic)  -> repair the component that gave the poor episode the larger share
-  (halve it) and raise the SE weight, in the failed reward itself (one candidate) and in the base.
+  (halve it) and raise the SE weight, in the failed reward itself (one candidate) and in the base;
+* never a reward that was already trained: a repeat (a revision of R_opt that did not beat it comes
+  back unchanged otherwise) has its weights jittered, more widely the longer R_opt has stood.
 """
 
 from __future__ import annotations
@@ -98,6 +100,17 @@ def _scale(genome: Genome, term: str, factor: float) -> None:
 
 def _has(genome: Genome, term: str) -> bool:
     return term in genome[TERMS[term][0]]
+
+
+def _jitter(genome: Genome, rng: np.random.Generator, sigma: float) -> None:
+    for part in ("global", "local"):
+        for k in genome[part]:
+            genome[part][k] *= float(np.exp(rng.normal(0.0, sigma)))
+
+
+def _key(genome: Genome) -> tuple:
+    """What makes two rewards the same: their terms and weights (to the 4 decimals the code prints)."""
+    return tuple(tuple(sorted((k, round(float(w), 4)) for k, w in genome[p].items())) for p in ("global", "local"))
 
 
 class OfflineDesigner:
@@ -209,10 +222,22 @@ class OfflineDesigner:
                     genome["global"]["P_interf"] = -0.5
                     notes.append("variant: add global interference penalty P_interf = -0.5")
         if jitter:
-            for part in ("global", "local"):
-                for k in genome[part]:
-                    genome[part][k] *= float(np.exp(rng.normal(0.0, 0.2)))
+            _jitter(genome, rng, 0.2)
             notes.append("deterministic weight jitter (lognormal, sigma 0.2)")
+        # never propose a reward that was already trained: a revision of R_opt that did not beat it would
+        # otherwise come back unchanged, round after round. Escalate the exploration instead.
+        tried = {_key(g) for g in (parse_weights(code) for code in fb.get("tried", ())) if g is not None}
+        sigma = 0.2 * (1 + int(fb.get("stagnation", 0)))
+        retried = False
+        for _ in range(20):
+            if _key(genome) not in tried:
+                break
+            _jitter(genome, rng, sigma)
+            retried = True
+        else:
+            raise RuntimeError("offline designer: no untried reward found after 20 perturbations")
+        if retried:
+            notes.append(f"the edited reward was already trained: weights jittered (lognormal, sigma {sigma:.1f})")
         code = render_reward(genome, tuple(notes))
         text = ("Offline designer (rule-based, not an LLM).\nEdits: " + "; ".join(notes) +
                 f"\n```python\n{code}```\n")
