@@ -23,6 +23,7 @@ VARIANTS: dict[str, tuple[str, tuple[str, ...]]] = {
 def evolution_run(ctx: ReproContext, variant: str) -> Any:
     """Run (or resume, or load) one evolution variant; returns the engine's ``EvolutionResult``."""
     from lere.evolution import run_eureka, run_lere
+    from lere.evolution.bank import collect_bank
 
     method, disabled = VARIANTS[variant]
     p = ctx.preset
@@ -33,8 +34,11 @@ def evolution_run(ctx: ReproContext, variant: str) -> Any:
         **{switch: False for switch in disabled})
     cfg = dataclasses.replace(cfg, evolution=evo)
     out = ctx.out / "evolution" / variant.replace("/", "").replace(" ", "_").lower()
-    runner = run_lere if method == "lere" else run_eureka
-    return runner(cfg, out, seed=ctx.seed, resume=out.exists(), progress=ctx.progress)
+    if method == "eureka":
+        return run_eureka(cfg, out, seed=ctx.seed, resume=out.exists(), progress=ctx.progress)
+    # Every LERE variant screens on the same scenario: collect its RLAC bank once (cached on disk).
+    bank = collect_bank(cfg, ctx.out / "evolution" / "bank", seed=ctx.seed, progress=ctx.progress)
+    return run_lere(cfg, out, seed=ctx.seed, resume=out.exists(), progress=ctx.progress, bank=bank)
 
 
 def round_best_metrics(result: Any) -> list[dict[str, float] | None]:

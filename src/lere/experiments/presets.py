@@ -56,10 +56,10 @@ PRESETS: dict[str, ReproducePreset] = {
         lere_iterations=1, lere_candidates=2, eureka_iterations=1, eureka_candidates=2, evolution_episodes=2,
         oracle_layouts=1, oracle_generations=1, workers=2),
     "quick": ReproducePreset(
-        name="quick", episodes=24, episode_length=40, realizations=64, eval_realizations=200, seeds=(0, 1),
+        name="quick", episodes=20, episode_length=40, realizations=64, eval_realizations=200, seeds=(0, 1),
         eval_episodes=4, antennas=(4, 6, 8), scales=((3, 8), (4, 10), (6, 16)), flight_preset="quick",
-        lere_iterations=3, lere_candidates=3, eureka_iterations=2, eureka_candidates=4, evolution_episodes=8,
-        oracle_layouts=2, oracle_generations=6, workers=2),
+        lere_iterations=3, lere_candidates=3, eureka_iterations=2, eureka_candidates=4, evolution_episodes=4,
+        oracle_layouts=2, oracle_generations=4, workers=2),
     "paper": ReproducePreset(
         name="paper", episodes=1500, episode_length=100, realizations=200, eval_realizations=1000,
         seeds=(0, 1, 2), eval_episodes=20, antennas=(2, 4, 6, 8, 10), scales=((3, 8), (4, 10), (5, 12), (6, 16)),
