@@ -82,6 +82,18 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str)
         best = max(fm, key=lambda k: fm[k])
         lines.append(f"Paper: LERE-FM has the highest FM-test S_ep. Ours: the highest is {best} "
                      f"({fm[best]:.2f} bit/s/Hz).")
+    table = _table(outputs, "oracle", "oracle")
+    if table is not None:
+        rows = {row[0]: row[1] for row in table.rows}
+        learned = {k: v for k, v in rows.items() if k.endswith("-FM")}
+        floor = max(rows.get("Random", 0.0), rows.get("Hover", 0.0))
+        weak = [k for k, v in learned.items() if v < floor]
+        if weak:
+            lines.append(f"At this budget the MADDPG policies {weak} score below the random/hover baselines "
+                         f"({floor:.2f} bit/s/Hz) and far below K-means-PPA ({rows.get('K-means-PPA', float('nan')):.2f}); "
+                         "they have not learned the task, so the reward-design comparisons above compare "
+                         "near-untrained policies. The paper's ordering can only be tested at a training budget "
+                         "where MADDPG beats these baselines.")
     table = _table(outputs, "ablation", "ablation")
     if table is not None:
         rows = {row[0]: row[1] for row in table.rows}
