@@ -5,7 +5,7 @@ import math
 import pytest
 from hypothesis import given, strategies as st
 
-from lere.config import (ConfigError, FlightParams, LereConfig, RadioParams, ScenarioConfig,
+from lere.config import (ConfigError, FlightParams, LereConfig, MaddpgConfig, RadioParams, ScenarioConfig,
                          config_from_dict, load_config, save_config)
 
 
@@ -56,6 +56,10 @@ def test_toml_round_trip(tmp_path):
     (ScenarioConfig, {"n_uavs": 2.5}, "n_uavs"),
     (ScenarioConfig, {"altitude_range": (200.0, 50.0)}, "altitude_range"),
     (ScenarioConfig, {"n_ues": 1}, "n_pilots"),
+    (MaddpgConfig, {"batch_size": -5}, "batch_size"),
+    (MaddpgConfig, {"hidden": (256, 0)}, "hidden"),
+    (MaddpgConfig, {"gamma": 1.5}, "gamma"),
+    (MaddpgConfig, {"noise_std_start": 0.1, "noise_std_end": 0.2}, "noise_std_end"),
 ])
 def test_bad_values_name_the_field(cls, kwargs, field):
     with pytest.raises(ConfigError, match=field.replace("[", r"\[").replace("]", r"\]")):

@@ -300,6 +300,12 @@ class MaddpgConfig:
     save_buffer: bool = param(True, "keep the replay buffer in checkpoints (a resumed run then equals an "
                               "uninterrupted one; without it the buffer refills from empty)")
 
+    def __post_init__(self) -> None:
+        _validate(self)
+        if self.noise_std_end > self.noise_std_start:
+            raise ConfigError(f"MaddpgConfig.noise_std_end = {self.noise_std_end} exceeds noise_std_start = "
+                              f"{self.noise_std_start}; exploration noise decays")
+
 
 # ----------------------------------------------------------------------------------------------
 # Evolution (Section VII, Algorithm 2; VIII-A)
