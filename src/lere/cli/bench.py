@@ -39,6 +39,9 @@ def run(args: argparse.Namespace) -> int:
         sys.argv = [str(script), *(["--quick"] if args.quick else [])]
         try:
             runpy.run_path(str(script), run_name="__main__")
+        except SystemExit as exc:  # a script ending in sys.exit(main()) must not end the others
+            if exc.code not in (None, 0):
+                return int(exc.code) if isinstance(exc.code, int) else 1
         finally:
             sys.argv = saved
     return 0
