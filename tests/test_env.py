@@ -159,6 +159,7 @@ def test_record_fields_match_independent_recomputation():
     prev_x = env.flight_state.x.copy()
     for _ in range(3):
         a = rng.uniform(-1.3, 1.3, (env.n_agents, env.action_dim))  # partly out of range: clipped
+        strongest_first = np.argsort(-env.beta, axis=1)  # power entry j is for the j-th strongest UE
         _, reward, _, info = env.step_arrays(a)
         r = info["record"]
         ac = np.clip(a, -1.0, 1.0)
@@ -166,7 +167,9 @@ def test_record_fields_match_independent_recomputation():
         np.testing.assert_array_equal(r.v_start, prev_x[:, 3:6])
         np.testing.assert_allclose(r.q_tgt, np.clip(prev_x[:, 0:3] + ac[:, :3] * cfg.max_displacement, low, high))
         s = 1.0 / (1.0 + np.exp(-cfg.power_action_gain * ac[:, 3:]))
-        np.testing.assert_allclose(r.rho, s / np.maximum(1.0, s.sum(axis=1, keepdims=True)), rtol=1e-12)
+        rho_ranked = s / np.maximum(1.0, s.sum(axis=1, keepdims=True))
+        for m in range(env.n_agents):
+            np.testing.assert_allclose(r.rho[m, strongest_first[m]], rho_ranked[m], rtol=1e-12)
         x = env.flight_state.x
         np.testing.assert_array_equal(r.q_act, x[:, 0:3])
         np.testing.assert_array_equal(r.v, x[:, 3:6])
@@ -332,11 +335,20 @@ def test_observation_blocks_match_the_state():
         np.testing.assert_allclose(np.cos(att), np.cos(x[:, 6:9]), atol=1e-6)
         np.testing.assert_allclose(np.sin(att), np.sin(x[:, 6:9]), atol=1e-6)
         assert np.all(np.abs(att) <= np.pi + 1e-6)
-        np.testing.assert_allclose(obs[:, blocks["last_rho"]], cfg.n_ues * rho, rtol=1e-6)
+        # per-UE blocks: each agent lists the UEs strongest beta_mk first
+        order = np.argsort(-env.beta, axis=1)
+        np.testing.assert_array_equal(env.ue_order, order)
+
+        def ranked(values):
+            return np.take_along_axis(np.broadcast_to(values, (cfg.n_uavs, cfg.n_ues)), order, axis=1)
+
+        np.testing.assert_allclose(obs[:, blocks["last_rho"]], cfg.n_ues * ranked(rho), rtol=1e-6)
         gain = obs[:, blocks["ue_gain"]]
-        np.testing.assert_allclose(gain, (10 * np.log10(env.beta) + 100) / 20, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(gain, (10 * np.log10(ranked(env.beta)) + 100) / 20, rtol=1e-5, atol=1e-6)
+        assert np.all(np.diff(gain, axis=1) <= 0.0)
         rel = obs[:, blocks["ue_rel"]].reshape(cfg.n_uavs, cfg.n_ues, 3)
-        np.testing.assert_allclose(rel[1, 2, 0], (env.ue_positions[2, 0] - q[1, 0]) / cfg.area_size[0], rtol=1e-5)
+        ue = order[1, 2]  # agent 1's third-strongest UE
+        np.testing.assert_allclose(rel[1, 2, 0], (env.ue_positions[ue, 0] - q[1, 0]) / cfg.area_size[0], rtol=1e-5)
         nbr = obs[:, blocks["nbr_rel"]].reshape(cfg.n_uavs, cfg.n_uavs - 1, 3)
         # agent 2's neighbours are 0, 1, 3: the second one is UAV 1
         np.testing.assert_allclose(nbr[2, 1, 1], (q[1, 1] - q[2, 1]) / cfg.area_size[1], rtol=1e-5, atol=1e-7)
@@ -344,8 +356,7 @@ def test_observation_blocks_match_the_state():
         assert np.all((ov >= 0) & (ov <= 1 + 1e-6))
         np.testing.assert_allclose(ov[0, 0], ov[1, 0], rtol=1e-5)  # overlap(0,1) == overlap(1,0)
         if record is not None:
-            np.testing.assert_allclose(obs[:, blocks["ue_se"]], np.broadcast_to(record.se / 5, (cfg.n_uavs, cfg.n_ues)),
-                                       rtol=1e-5)
+            np.testing.assert_allclose(obs[:, blocks["ue_se"]], ranked(record.se / 5), rtol=1e-5)
         assert obs.dtype == np.float32 and np.all(np.isfinite(obs)) and np.abs(obs).max() < 10.0
 
     check(obs, np.full((cfg.n_uavs, cfg.n_ues), 1 / cfg.n_ues))

@@ -49,6 +49,55 @@ def test_power_inverse_exact_where_reachable(k, spread, seed):
     np.testing.assert_allclose(map_power(a, CFG), rho, rtol=1e-9, atol=1e-15)
 
 
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 12), st.integers(0, 2**31))
+def test_power_in_agent_order_addresses_the_permuted_ues(k, seed):
+    """Entry j of agent m's power action is for UE order[m, j]: map_power with an order equals the
+    index-order map with the actions scattered, and power_to_action inverts it with the same order."""
+    rng = np.random.default_rng(seed)
+    order = np.stack([rng.permutation(k) for _ in range(3)])
+    a = rng.uniform(-1.0, 1.0, (3, k))
+    scattered = np.empty_like(a)
+    for m in range(3):
+        scattered[m, order[m]] = a[m]
+    np.testing.assert_allclose(map_power(a, CFG, order), map_power(scattered, CFG), rtol=1e-14, atol=1e-300)
+    rho = map_power(scattered, CFG)
+    np.testing.assert_allclose(map_power(power_to_action(rho, CFG, order), CFG, order), rho, rtol=1e-9, atol=1e-15)
+
+
+def test_power_order_must_be_permutations():
+    a = np.zeros((2, 3))
+    with pytest.raises(ValueError, match="permutations"):
+        map_power(a, CFG, np.array([[0, 1, 1], [0, 1, 2]]))
+    with pytest.raises(ValueError, match="permutations"):
+        power_to_action(np.full((2, 3), 0.2), CFG, np.array([[0, 1, 2]]))
+
+
+def test_observations_do_not_depend_on_ue_labels():
+    """Relabelling the UEs of a layout leaves every agent's gain-ordered observation unchanged (the
+    deterministic blocks), and the same actions then give the same power to the same physical UEs."""
+    from lere.env.observation import observation_layout
+
+    cfg = ScenarioConfig(radio=RadioParams(realizations=8))
+    blocks = dict(observation_layout(cfg))
+    ues = np.random.default_rng(3).uniform(0.0, 1000.0, (cfg.n_ues, 2))
+    perm = np.random.default_rng(4).permutation(cfg.n_ues)
+    envs = [UavCellFreeEnv(cfg, motion="im") for _ in range(2)]
+    obs = [env.reset_arrays(seed=1, options={"ue_positions": layout}) for env, layout in zip(envs, (ues, ues[perm]))]
+    for name in ("last_rho", "ue_rel", "ue_gain", "position", "nbr_rel", "nbr_overlap"):
+        np.testing.assert_array_equal(obs[0][:, blocks[name]], obs[1][:, blocks[name]], err_msg=name)
+    a = np.random.default_rng(5).uniform(-1.0, 1.0, (cfg.n_uavs, 3 + cfg.n_ues))
+    rho = [env.step_arrays(a)[3]["record"].rho for env in envs]
+    np.testing.assert_allclose(rho[1], rho[0][:, perm], rtol=1e-12)
+
+
+def test_index_order_keeps_ue_labels():
+    cfg = ScenarioConfig(ue_order="index", radio=RadioParams(realizations=8))
+    env = UavCellFreeEnv(cfg, motion="im")
+    env.reset_arrays(seed=0)
+    np.testing.assert_array_equal(env.ue_order, np.broadcast_to(np.arange(cfg.n_ues), (cfg.n_uavs, cfg.n_ues)))
+
+
 def test_power_inverse_clips_unreachable_ratios():
     rho = np.array([[0.999, 0.001]])  # ratio 999 > e^5
     a = power_to_action(rho, CFG)

@@ -112,7 +112,7 @@ def test_soft_update_closed_form():
 @pytest.mark.parametrize("grad_clip", [1e-2, 10.0])
 def test_stacked_update_equals_per_agent_loop(grad_clip):
     m, o, a = 3, 7, 4
-    cfg = MaddpgConfig(hidden=(32, 16), grad_clip=grad_clip, tau=0.05, gamma=0.9)
+    cfg = MaddpgConfig(hidden=(32, 16), grad_clip=grad_clip, tau=0.05, gamma=0.9, reward_scale=0.5)
     stacked = MADDPG(m, o, a, cfg, seed=5)
     loop = LoopMADDPG(stacked)
     rng = np.random.default_rng(0)

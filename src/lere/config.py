@@ -239,6 +239,8 @@ class ScenarioConfig:
     power_action_gain: float = param(5.0, "c in rho_mk = sigmoid(c a_k) / max(1, sum_k sigmoid(c a_k)); with "
                                      "a in [-1, 1] it sets the reachable power ratio between UEs (e^c)",
                                      0.0, None, lo_open=True)
+    ue_order: str = param("gain", "order of the UEs in each agent's per-UE observation blocks and power action: "
+                          "'gain' (strongest beta_mk first, layout-invariant) or 'index'", choices=("gain", "index"))
     per_min_displacement: float = param(1.0, "PER denominator floor for tiny commanded moves [m]",
                                         0.0, None, lo_open=True)
     flight: FlightParams = field(default_factory=FlightParams)
@@ -280,6 +282,8 @@ class MaddpgConfig:
     lr_actor: float = param(3e-4, "eta_a: actor learning rate", 0.0, 1.0, lo_open=True)
     lr_critic: float = param(1e-3, "eta_c: critic learning rate", 0.0, 1.0, lo_open=True)
     gamma: float = param(0.99, "gamma: discount factor", 0.0, 1.0)
+    reward_scale: float = param(1.0, "factor on the rewards in the TD target (keeps Q ~ r / (1 - gamma) near O(10) "
+                                "for the critic; logged rewards and returns stay unscaled)", 0.0, None, lo_open=True)
     tau: float = param(0.001, "tau_s: soft target-update coefficient", 0.0, 1.0, lo_open=True)
     buffer_size: int = param(50_000, "|D|: replay capacity (joint transitions)", 1, None)
     batch_size: int = param(128, "B_size: minibatch size", 1, None)

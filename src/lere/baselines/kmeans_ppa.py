@@ -108,5 +108,5 @@ class KMeansPPA:
             raise RuntimeError("KMeansPPA.act: call reset(env) first")
         cfg = env.config
         a_q = position_to_action(self.targets, env.uav_positions, cfg)
-        a_rho = power_to_action(ppa_power(env.beta), cfg)
+        a_rho = power_to_action(ppa_power(env.beta), cfg, env.ue_order)
         return np.concatenate([a_q, a_rho], axis=1)

@@ -48,5 +48,5 @@ class HoverPolicy:
 
     def act(self, obs: np.ndarray, env: UavCellFreeEnv) -> np.ndarray:
         m, k = env.n_agents, env.config.n_ues
-        a_rho = power_to_action(np.full((m, k), 1.0 / k), env.config)
+        a_rho = power_to_action(np.full((m, k), 1.0 / k), env.config, env.ue_order)
         return np.concatenate([np.zeros((m, 3)), a_rho], axis=1)

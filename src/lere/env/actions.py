@@ -1,7 +1,8 @@
 """The action mapping of DESIGN.md "Environment": a_m in [-1, 1]^(3+K) -> (q_tgt_m, rho_m).
 
 Position part (first 3 entries): a displacement from the current realized position,
-``q_tgt = clip(q_act + a_q * dq_max, Q)``. Power part (last K entries):
+``q_tgt = clip(q_act + a_q * dq_max, Q)``. Power part (last K entries), in the agent's UE order
+(``order[m, j]`` is the UE that entry j of agent m addresses; see :func:`lere.env.observation.ue_order`):
 ``rho_mk = sigmoid(c a_mk) / max(1, sum_k sigmoid(c a_mk))`` with ``c = power_action_gain``, so
 ``sum_k rho_mk <= 1`` (Eq. (P1e)) and ``0 <= rho_mk <= 1`` (Eq. (P1f)). With a in [-1, 1] the
 largest reachable ratio between two UEs' powers is sigmoid(c) / sigmoid(-c) = e^c (about 148 for c = 5).
@@ -35,12 +36,26 @@ def map_position(a_q: np.ndarray, q_act: np.ndarray, config: ScenarioConfig) -> 
     return np.clip(q_act + a_q * np.asarray(config.max_displacement, dtype=np.float64), low, high)
 
 
-def map_power(a_rho: np.ndarray, config: ScenarioConfig) -> np.ndarray:
-    """Power-allocation ratios rho (M,K) from the power actions (M,K) in [-1, 1]; rows sum to <= 1."""
+def _check_order(order: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    order = np.asarray(order)
+    if order.shape != shape or not np.array_equal(np.sort(order, axis=1), np.broadcast_to(np.arange(shape[1]), shape)):
+        raise ValueError(f"order must be an {shape} array whose rows are permutations of 0..{shape[1] - 1}")
+    return order
+
+
+def map_power(a_rho: np.ndarray, config: ScenarioConfig, order: np.ndarray | None = None) -> np.ndarray:
+    """Power-allocation ratios rho (M,K), in UE index order, from the power actions (M,K) in [-1, 1];
+    rows sum to <= 1. ``order`` (M,K): entry j of agent m's actions is for UE ``order[m, j]``
+    (None: UE index order)."""
     s = _sigmoid(config.power_action_gain * np.asarray(a_rho, dtype=np.float64))
     total = s.sum(axis=1, keepdims=True)
     denom = np.where(total > 1.0, total * (1.0 + _SUM_GUARD * s.shape[1]), 1.0)
-    return s / denom
+    rho = s / denom
+    if order is None:
+        return rho
+    out = np.empty_like(rho)
+    np.put_along_axis(out, _check_order(order, rho.shape), rho, axis=1)
+    return out
 
 
 def reachable_power_ratio(config: ScenarioConfig) -> float:
@@ -48,8 +63,9 @@ def reachable_power_ratio(config: ScenarioConfig) -> float:
     return float(np.exp(config.power_action_gain))
 
 
-def power_to_action(rho: np.ndarray, config: ScenarioConfig) -> np.ndarray:
-    """Power actions (M,K) in [-1, 1] whose :func:`map_power` reproduces ``rho`` where reachable.
+def power_to_action(rho: np.ndarray, config: ScenarioConfig, order: np.ndarray | None = None) -> np.ndarray:
+    """Power actions (M,K) in [-1, 1] whose :func:`map_power` (with the same ``order``) reproduces
+    ``rho`` (UE index order) where reachable; the actions come in ``order`` (None: UE index order).
 
     Each row of ``rho`` (non-negative, summing to at most 1) is written as ``s / lambda`` with
     ``s_k = sigmoid(c a_k)`` and ``lambda = max(1, sum s)``. For a full-budget row (sum 1) any
@@ -73,7 +89,8 @@ def power_to_action(rho: np.ndarray, config: ScenarioConfig) -> np.ndarray:
     # Full-budget rows may be scaled by any lambda >= 1 (the mapping divides it back out).
     lam = np.where(full & (peak > 0.0), np.maximum(1.0, s_hi / np.where(peak > 0.0, peak, 1.0)), 1.0)
     s = np.clip(rho * lam, s_lo, s_hi)
-    return np.clip(np.log(s / (1.0 - s)) / c, -1.0, 1.0)
+    a = np.clip(np.log(s / (1.0 - s)) / c, -1.0, 1.0)
+    return a if order is None else np.take_along_axis(a, _check_order(order, a.shape), axis=1)
 
 
 def position_to_action(q_goal: np.ndarray, q_act: np.ndarray, config: ScenarioConfig) -> np.ndarray:

@@ -25,6 +25,14 @@ block               size     content (normalisation)
                              sum_k max(s_mk, s_ik), in [0, 1] (1 = same share of the same UEs)
 ==================  =======  =================================================================
 
+The per-UE blocks (``last_rho``, ``ue_rel``, ``ue_gain``, ``ue_interference``, ``ue_se``) list the UEs in
+the agent's own order, :func:`ue_order`: with ``ScenarioConfig.ue_order = "gain"`` (default) the UE with
+the strongest large-scale gain beta_mk comes first. UE indices are arbitrary labels redrawn with every
+layout, so in index order a network would have to learn the same map for all K! relabellings; in gain
+order entry j means "the j-th best-served UE" in every episode, which is what lets a policy generalise
+over layouts. The power action uses the same order (:mod:`lere.env.actions`). ``"index"`` keeps UE
+index order.
+
 All quantities are those at the end of the previous slot (at reset: the initial state, the channel
 statistics at the initial positions and a uniform power allocation rho = 1/K). The global
 observation xi of Section VI-B is the concatenation of the M agent vectors.
@@ -36,7 +44,7 @@ import numpy as np
 
 from lere.config import ScenarioConfig
 
-__all__ = ["observation_layout", "observation_dim", "build_observations", "boundary_distances",
+__all__ = ["observation_layout", "observation_dim", "build_observations", "boundary_distances", "ue_order",
            "service_overlap", "GAIN_OFFSET_DB", "GAIN_SCALE_DB", "INTERFERENCE_SCALE", "SE_SCALE"]
 
 GAIN_OFFSET_DB = 100.0
@@ -83,11 +91,27 @@ def service_overlap(beta: np.ndarray) -> np.ndarray:
     return lo / hi
 
 
+def ue_order(beta: np.ndarray, config: ScenarioConfig) -> np.ndarray:
+    """(M,K) per-agent UE order: row m lists UE indices strongest beta_mk first (``config.ue_order =
+    "gain"``; ties by index) or 0..K-1 (``"index"``)."""
+    beta = np.asarray(beta)
+    if config.ue_order == "index":
+        return np.broadcast_to(np.arange(beta.shape[1]), beta.shape).copy()
+    return np.argsort(-beta, axis=1, kind="stable")
+
+
 def build_observations(config: ScenarioConfig, x: np.ndarray, last_rho: np.ndarray, ue_pos: np.ndarray,
                        beta: np.ndarray, total_interference: np.ndarray, se: np.ndarray,
-                       noise_power: float) -> np.ndarray:
-    """All agents' observations (M, O) float32 from the flight states ``x`` (M,12) and the last slot's radio."""
+                       noise_power: float, order: np.ndarray | None = None) -> np.ndarray:
+    """All agents' observations (M, O) float32 from the flight states ``x`` (M,12) and the last slot's radio.
+
+    ``order`` (M,K): the per-agent UE order of the per-UE blocks (None: :func:`ue_order` of ``beta``).
+    """
     m, k = config.n_uavs, config.n_ues
+    order = ue_order(beta, config) if order is None else np.asarray(order)
+
+    def per_agent(values: np.ndarray) -> np.ndarray:  # (M,K) or (K,) in UE index order -> agent order
+        return np.take_along_axis(np.broadcast_to(values, (m, k)), order, axis=1)
     low = np.asarray(config.region_low, dtype=np.float64)
     high = np.asarray(config.region_high, dtype=np.float64)
     extent = high - low
@@ -107,12 +131,12 @@ def build_observations(config: ScenarioConfig, x: np.ndarray, last_rho: np.ndarr
     put(x[:, 3:6] / config.flight.max_speed_xy)
     put(((x[:, 6:9] + np.pi) % (2.0 * np.pi) - np.pi) / np.pi)
     put(x[:, 9:12] / np.pi)
-    put(k * last_rho)
-    put(((ue_pos[None, :, :] - q[:, None, :]) / geo_scale).reshape(m, 3 * k))
-    put((10.0 * np.log10(beta) + GAIN_OFFSET_DB) / GAIN_SCALE_DB)
-    interf = np.log10(1.0 + total_interference / noise_power) / INTERFERENCE_SCALE
-    put(np.broadcast_to(interf, (m, k)))
-    put(np.broadcast_to(se / SE_SCALE, (m, k)))
+    put(k * per_agent(last_rho))
+    rel = (ue_pos[None, :, :] - q[:, None, :]) / geo_scale
+    put(np.take_along_axis(rel, order[:, :, None], axis=1).reshape(m, 3 * k))
+    put((10.0 * np.log10(per_agent(beta)) + GAIN_OFFSET_DB) / GAIN_SCALE_DB)
+    put(per_agent(np.log10(1.0 + total_interference / noise_power) / INTERFERENCE_SCALE))
+    put(per_agent(se / SE_SCALE))
     if m > 1:
         others = ~np.eye(m, dtype=bool)
         rel = (q[None, :, :] - q[:, None, :]) / geo_scale  # rel[m, i] = q_i - q_m

@@ -34,7 +34,7 @@ from pettingzoo import ParallelEnv
 
 from lere.config import ScenarioConfig
 from lere.env.actions import map_position, map_power
-from lere.env.observation import boundary_distances, build_observations, observation_dim
+from lere.env.observation import boundary_distances, build_observations, observation_dim, ue_order
 from lere.env.record import EpisodeRecord, StepRecord
 from lere.flight import QuadState, execute_fm, execute_im
 from lere.radio import channel_statistics, downlink_terms
@@ -237,7 +237,7 @@ class UavCellFreeEnv(ParallelEnv):
         q_start = self._state.position.copy()
         v_start = self._state.velocity.copy()
         q_tgt = map_position(a[:, :3], q_start, cfg)
-        rho = map_power(a[:, 3:], cfg)
+        rho = map_power(a[:, 3:], cfg, self._ue_order)
         if self.motion == "fm":
             self._state, _ = execute_fm(self._state, q_tgt, cfg.flight, rng=self._flight_rng,
                                         bounds=(self._low, self._high))
@@ -311,6 +311,12 @@ class UavCellFreeEnv(ParallelEnv):
         return self._beta
 
     @property
+    def ue_order(self) -> np.ndarray:
+        """(M,K) the UE order of the current observations and of the next power action: entry j of
+        agent m's power action is for UE ``ue_order[m, j]`` (``lere.env.observation.ue_order``; read-only)"""
+        return self._ue_order
+
+    @property
     def last_rho(self) -> np.ndarray:
         """(M,K) power allocation of the last slot (uniform 1/K after reset)"""
         return self._rho.copy()
@@ -319,8 +325,10 @@ class UavCellFreeEnv(ParallelEnv):
     # internals
     # ------------------------------------------------------------------------------------------
     def _observe(self, beta: np.ndarray, total_interference: np.ndarray, se: np.ndarray) -> np.ndarray:
+        self._ue_order = ue_order(beta, self.config)
+        self._ue_order.setflags(write=False)
         return build_observations(self.config, self._state.x, self._rho, self.ue_positions, beta,
-                                  total_interference, se, self.config.radio.noise_power)
+                                  total_interference, se, self.config.radio.noise_power, self._ue_order)
 
     def _record(self, q_start: np.ndarray, v_start: np.ndarray, q_tgt: np.ndarray, rho: np.ndarray,
                 stats: Any, terms: Any) -> StepRecord:

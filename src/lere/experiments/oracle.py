@@ -39,7 +39,7 @@ class TargetPolicy:
         from lere.env.actions import position_to_action, power_to_action
 
         a_q = position_to_action(self.targets, env.uav_positions, env.config)
-        return np.concatenate([a_q, power_to_action(ppa_power(env.beta), env.config)], axis=1)
+        return np.concatenate([a_q, power_to_action(ppa_power(env.beta), env.config, env.ue_order)], axis=1)
 
 
 def fm_score(env, targets: np.ndarray, seed: int) -> float:

@@ -102,7 +102,7 @@ class MADDPG:
             next_act = self.actor_target(next_obs.transpose(0, 1))            # (M, B, A)
             next_joint = next_act.transpose(0, 1).reshape(b, -1)
             q_next = self.critic_target(next_state, next_joint)
-            y = rewards.transpose(0, 1).unsqueeze(2) + cfg.gamma * q_next    # (M, B, 1)
+            y = cfg.reward_scale * rewards.transpose(0, 1).unsqueeze(2) + cfg.gamma * q_next    # (M, B, 1)
         # Eq. (criticloss): per-agent mean squared TD error; summing over agents keeps the gradients apart.
         q = self.critic(state, actions.reshape(b, -1))
         critic_loss_m = (q - y).pow(2).mean(dim=(1, 2))

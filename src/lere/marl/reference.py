@@ -60,7 +60,7 @@ class LoopMADDPG:
             next_joint = torch.cat([self.actor_targets[j](next_obs[:, j]) for j in range(m)], dim=1)
         for i in range(m):
             with torch.no_grad():
-                y = rewards[:, i:i + 1] + cfg.gamma * self.critic_targets[i](torch.cat([next_state, next_joint], 1))
+                y = cfg.reward_scale * rewards[:, i:i + 1] + cfg.gamma * self.critic_targets[i](torch.cat([next_state, next_joint], 1))
             q = self.critics[i](torch.cat([state, actions.reshape(b, -1)], dim=1))
             loss = (q - y).pow(2).mean()
             self.critic_opts[i].zero_grad()
