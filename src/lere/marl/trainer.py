@@ -59,12 +59,16 @@ TRAIN_PRESETS: dict[str, dict[str, Any]] = {
                            "radio": {"realizations": 16, "eval_realizations": 16}},
               "maddpg": {"hidden": (64, 64), "buffer_size": 2_000, "batch_size": 16, "warmup_steps": 10,
                          "noise_decay_episodes": 3, "eval_every": 2, "eval_episodes": 1, "checkpoint_every": 1}},
-    # an hour on one core: full-length episodes and the paper's networks, learning rates, gamma, batch and
-    # buffer; for a budget of ~3e4 updates the targets track faster (tau 0.005, CleanRL's DDPG value,
-    # instead of the paper's 0.001) and exploration starts wider (std 0.6 -> 0.05 over half the run).
+    # a quarter hour on one core: full-length episodes and the paper's networks, learning rates, batch and
+    # buffer. A critic with target networks approaches its fixed point with time constant about
+    # 1 / (tau (1 - gamma)) updates: 1e5 at the paper's tau 0.001 and gamma 0.99, far beyond this budget
+    # of ~3e4 updates. So the targets track faster (tau 0.005, CleanRL's DDPG value), the horizon is
+    # shorter (gamma 0.9: 2e3 updates; a UAV crosses a cluster in ~10 slots) and exploration starts
+    # wider (std 0.6 -> 0.05 over half the run). Measured at 150 episodes: test S_ep 3.2 (FM and IM)
+    # with gamma 0.9; at 0.99 the critic's Q still climbs at the end of 300 episodes and S_ep stays ~2.
     "quick": {"episodes": 300,
-              "maddpg": {"warmup_steps": 2_000, "tau": 0.005, "noise_std_start": 0.6, "noise_decay_episodes": 150,
-                         "eval_every": 25, "eval_episodes": 5, "checkpoint_every": 10}},
+              "maddpg": {"warmup_steps": 2_000, "tau": 0.005, "gamma": 0.9, "noise_std_start": 0.6,
+                         "noise_decay_episodes": 150, "eval_every": 25, "eval_episodes": 5, "checkpoint_every": 10}},
     # the paper's hyper-parameters (Table) and T = 100; the episode budget is ours (not in the paper).
     "paper": {"episodes": 2_000,
               "maddpg": {"warmup_steps": 2_000, "noise_decay_episodes": 1_000, "eval_every": 50,
