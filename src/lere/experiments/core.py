@@ -96,7 +96,7 @@ class ReproContext:
             n_uavs=sc.n_uavs if n_uavs is None else n_uavs, n_ues=sc.n_ues if n_ues is None else n_ues)
         episodes = self.preset.episodes if episodes is None else episodes
         total_steps = episodes * scenario.episode_length
-        m = self.base.maddpg
+        m = dataclasses.replace(self.base.maddpg, **self.preset.maddpg)
         # Short budgets: start learning after a fifth of the steps and decay exploration over the run.
         maddpg = dataclasses.replace(
             m, warmup_steps=min(m.warmup_steps, max(m.batch_size, total_steps // 5)),

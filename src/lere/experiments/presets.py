@@ -7,7 +7,10 @@ says otherwise (shorter episodes and fewer Monte Carlo realizations in smoke/qui
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
 
 __all__ = ["ReproducePreset", "PRESETS", "get_preset"]
 
@@ -47,6 +50,13 @@ class ReproducePreset:
     """differential-evolution generations of the oracle's position search"""
     workers: int
     """parallel training jobs"""
+    maddpg: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
+    """MaddpgConfig fields this budget overrides (the paper's values stay where it overrides none)"""
+
+
+# Budgets of 1e3-1e4 updates: the critic's targets must track faster than at the paper's tau = 0.001 and
+# gamma = 0.99, whose fixed point is ~1 / (tau (1 - gamma)) = 1e5 updates away (see lere.marl.TRAIN_PRESETS).
+_SHORT_BUDGET = MappingProxyType({"tau": 0.005, "gamma": 0.9, "noise_std_start": 0.6})
 
 
 PRESETS: dict[str, ReproducePreset] = {
@@ -54,12 +64,12 @@ PRESETS: dict[str, ReproducePreset] = {
         name="smoke", episodes=2, episode_length=8, realizations=16, eval_realizations=32, seeds=(0,),
         eval_episodes=1, antennas=(6,), scales=((2, 4), (4, 10)), flight_preset="smoke",
         lere_iterations=1, lere_candidates=2, eureka_iterations=1, eureka_candidates=2, evolution_episodes=2,
-        oracle_layouts=1, oracle_generations=1, workers=2),
+        oracle_layouts=1, oracle_generations=1, workers=2, maddpg=_SHORT_BUDGET),
     "quick": ReproducePreset(
         name="quick", episodes=20, episode_length=40, realizations=64, eval_realizations=200, seeds=(0, 1),
         eval_episodes=4, antennas=(4, 6, 8), scales=((3, 8), (4, 10), (6, 16)), flight_preset="quick",
         lere_iterations=3, lere_candidates=3, eureka_iterations=2, eureka_candidates=4, evolution_episodes=4,
-        oracle_layouts=2, oracle_generations=4, workers=2),
+        oracle_layouts=2, oracle_generations=4, workers=2, maddpg=_SHORT_BUDGET),
     "paper": ReproducePreset(
         name="paper", episodes=1500, episode_length=100, realizations=200, eval_realizations=1000,
         seeds=(0, 1, 2), eval_episodes=20, antennas=(2, 4, 6, 8, 10), scales=((3, 8), (4, 10), (5, 12), (6, 16)),

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -107,8 +107,12 @@ def _preset_dict(budget) -> dict:
     """The preset as TOML-friendly data (tuples of pairs become lists of lists)."""
     import dataclasses
 
-    return {k: [list(v) if isinstance(v, tuple) else v for v in val] if isinstance(val, tuple) else val
-            for k, val in dataclasses.asdict(budget).items()}
+    def plain(val):
+        if isinstance(val, tuple):
+            return [list(v) if isinstance(v, tuple) else v for v in val]
+        return dict(val) if isinstance(val, Mapping) else val
+
+    return {f.name: plain(getattr(budget, f.name)) for f in dataclasses.fields(budget)}
 
 
 def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: Sequence[str] | None = None,
