@@ -18,6 +18,10 @@ U(0, max_initial_speed) (a horizontal transit: vertical speeds above the climb/d
 be unphysical); level attitude with uniform random yaw, zero body rates; rotors at hover speed.
 UEs uniform in the area at ``radio.ue_height``, fixed within an episode.
 
+Action layout: ``[a_q (3), a_rho (K)]`` per agent; entry j of agent m's ``a_rho`` is for UE
+``env.ue_order[m, j]`` (strongest channel first by default, the order of the observation's per-UE
+blocks; see :mod:`lere.env.observation`).
+
 Action handling: actions are clipped to [-1, 1] (out-of-range values are a policy's business, e.g.
 exploration noise); NaN/inf entries, wrong shapes and (dict API) missing or unknown agent keys raise
 ``ValueError`` naming the agent.
