@@ -78,10 +78,7 @@ def train_group(job: TrainJob) -> dict[str, Any]:
         stats = [EpisodeTermStats(env.n_agents) for _ in range(k_n)]
         done = False
         while not done:
-            if step < mc.warmup_steps:
-                actions = behaviour.noise.uniform((env.n_agents, env.action_dim))
-            else:
-                actions = behaviour.act(obs, explore=True)
+            actions = behaviour.behaviour_action(obs, step)
             t0 = time.perf_counter()
             next_obs, _, done, info = env.step_arrays(actions)
             env_time += time.perf_counter() - t0
@@ -91,7 +88,7 @@ def train_group(job: TrainJob) -> dict[str, Any]:
                 buffers[k].add(obs, actions, b.total, next_obs)
                 stats[k].add(b.total, b)
             step += 1
-            if step >= mc.warmup_steps and len(buffers[0]) >= mc.batch_size and step % mc.update_every == 0:
+            if behaviour.update_due(step, len(buffers[0])):
                 t0 = time.perf_counter()
                 for agent, buffer in zip(agents, buffers):
                     for _ in range(mc.updates_per_round):

@@ -88,6 +88,19 @@ class MADDPG:
         actions = out.cpu().numpy()
         return self.noise.perturb(actions, self.episode) if explore else actions
 
+    def behaviour_action(self, obs: np.ndarray, step: int) -> np.ndarray:
+        """The exploration action at env step ``step`` (counted over the run): uniform in the box
+        during the first ``warmup_steps`` steps, then the actor's action plus the noise."""
+        if step < self.config.warmup_steps:
+            return self.noise.uniform((self.n_agents, self.action_dim))
+        return self.act(obs, explore=True)
+
+    def update_due(self, steps_done: int, buffer_size: int) -> bool:
+        """Whether an update round follows env step number ``steps_done`` (1-based) with ``buffer_size``
+        transitions stored: past the warm-up, a full batch available, every ``update_every`` steps."""
+        cfg = self.config
+        return steps_done >= cfg.warmup_steps and buffer_size >= cfg.batch_size and steps_done % cfg.update_every == 0
+
     def update(self, batch: Batch | dict[str, torch.Tensor]) -> dict[str, float]:
         """One gradient step of every critic, then every actor, then the soft target updates."""
         t = batch_to_tensors(batch, self.device) if isinstance(batch, Batch) else batch

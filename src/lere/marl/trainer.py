@@ -466,16 +466,13 @@ def _run_episode(env: UavCellFreeEnv, agent: MADDPG, buffer: ReplayBuffer, episo
     done = False
     step = env_steps
     while not done:
-        if step < mc.warmup_steps:
-            actions = agent.noise.uniform((env.n_agents, env.action_dim))
-        else:
-            actions = agent.act(obs, explore=True)
+        actions = agent.behaviour_action(obs, step)
         next_obs, rewards, done, info = env.step_arrays(actions)
         # Episodes end only by the time limit T (truncation): the transition bootstraps.
         buffer.add(obs, actions, rewards, next_obs)
         acc.add(rewards, info["reward_terms"])
         step += 1
-        if step >= mc.warmup_steps and len(buffer) >= mc.batch_size and step % mc.update_every == 0:
+        if agent.update_due(step, len(buffer)):
             for _ in range(mc.updates_per_round):
                 for key, value in agent.update(buffer.sample(mc.batch_size)).items():
                     losses.setdefault(key, []).append(value)
