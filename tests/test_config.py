@@ -56,9 +56,11 @@ def test_toml_round_trip(tmp_path):
     (ScenarioConfig, {"n_uavs": 2.5}, "n_uavs"),
     (ScenarioConfig, {"altitude_range": (200.0, 50.0)}, "altitude_range"),
     (ScenarioConfig, {"n_ues": 1}, "n_pilots"),
+    (ScenarioConfig, {"ue_order": "nearest"}, "ue_order"),
     (MaddpgConfig, {"batch_size": -5}, "batch_size"),
     (MaddpgConfig, {"hidden": (256, 0)}, "hidden"),
     (MaddpgConfig, {"gamma": 1.5}, "gamma"),
+    (MaddpgConfig, {"reward_scale": 0.0}, "reward_scale"),
     (MaddpgConfig, {"noise_std_start": 0.1, "noise_std_end": 0.2}, "noise_std_end"),
 ])
 def test_bad_values_name_the_field(cls, kwargs, field):
