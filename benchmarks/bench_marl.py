@@ -1,13 +1,15 @@
-"""MADDPG benchmark: one update (stacked vs per-agent loop) and end-to-end FM training throughput.
+"""MADDPG benchmark: one update of each learner and end-to-end FM training throughput of each.
 
     python benchmarks/bench_marl.py            # = lere bench marl
     python benchmarks/bench_marl.py --quick
 
-Single-threaded (torch.set_num_threads(1)), paper sizes: M = 4 agents, K = 10 UEs, hidden 256x256,
-batch 128, the environment's observation width. Prints the median time of one update for the
-stacked implementation (lere.marl.MADDPG) and the plain per-agent loop (lere.marl.reference) on the
-same batches, their ratio, then trains a few FM episodes (updates every slot after a short warm-up)
-and reports env steps per second including updates, and what a paper-scale run costs on one core.
+Single-threaded (torch.set_num_threads(1)), M = 4 agents, K = 10 UEs, hidden 256x256, the
+environment's observation width. The paper's learner (MaddpgConfig.paper(): batch 128, an update
+every slot): the median time of one update of the stacked implementation (lere.marl.MADDPG) against
+the plain per-agent loop (lere.marl.reference) on the same batches. The shared learner (the default:
+batch 256, an update every 4 slots): one critic+actor update pair. Then a few FM training episodes
+with each learner, reporting env steps per second including updates and the ratio shared / paper,
+and what a paper-scale run costs on one core.
 """
 
 from __future__ import annotations
@@ -43,67 +45,103 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
 
-    from lere.config import LereConfig
+    from lere.config import LereConfig, MaddpgConfig
     from lere.env import observation_dim
-    from lere.marl import MADDPG, Batch, train
-    from lere.marl.maddpg import batch_to_tensors
+    from lere.marl import MADDPG, SharedMADDPG, train
     from lere.marl.reference import LoopMADDPG
-    from lere.env import UavCellFreeEnv
-    from lere.rewards import get_reward
 
-    cfg = LereConfig()
-    sc, mc = cfg.scenario, cfg.maddpg
+    base = LereConfig()
+    paper_cfg = dataclasses.replace(base, maddpg=MaddpgConfig.paper())
+    sc, mc = base.scenario, paper_cfg.maddpg
     m, o, a, b = sc.n_uavs, observation_dim(sc), 3 + sc.n_ues, mc.batch_size
     reps = 20 if args.quick else 100
-    rng = np.random.default_rng(0)
-    batches = [batch_to_tensors(Batch(obs=rng.normal(size=(b, m, o)).astype(np.float32),
-                                      actions=rng.uniform(-1, 1, (b, m, a)).astype(np.float32),
-                                      rewards=rng.normal(size=(b, m)).astype(np.float32),
-                                      next_obs=rng.normal(size=(b, m, o)).astype(np.float32)), torch.device("cpu"))
-               for _ in range(8)]
     stacked = MADDPG(m, o, a, mc, seed=0)
     loop = LoopMADDPG(stacked)
+    batches = _batches(m, o, a, b)
     (w_stacked, c_stacked), (w_loop, c_loop) = time_updates(stacked.update, batches, reps), \
         time_updates(loop.update, batches, reps)
-    print(f"MADDPG update (M={m}, O={o}, A={a}, batch {b}, hidden {list(mc.hidden)}, 1 thread, median of {reps}):")
+    print(f"Paper MADDPG update (M={m}, O={o}, A={a}, batch {b}, hidden {list(mc.hidden)}, 1 thread, median of {reps}):")
     print(f"  {'':18s} {'wall':>9s} {'CPU':>9s}")
     print(f"  stacked (baddbmm)  {w_stacked * 1e3:6.2f} ms {c_stacked * 1e3:6.2f} ms")
     print(f"  per-agent loop     {w_loop * 1e3:6.2f} ms {c_loop * 1e3:6.2f} ms")
-    print(f"  speed-up           {w_loop / w_stacked:6.2f} x  {c_loop / c_stacked:6.2f} x   (target: stacked <= 8 ms)")
+    print(f"  speed-up           {w_loop / w_stacked:6.2f} x  {c_loop / c_stacked:6.2f} x")
+
+    sh = base.maddpg
+    shared = SharedMADDPG(sc, sh, seed=0)
+    # real observations: the prior reads the observation's geometry, which random numbers would not have
+    shared_batches = _env_batches(sc, sh.batch_size)
+    w_pair, c_pair = time_updates(lambda bt: (shared.update(bt), shared.update(bt)), shared_batches, reps // 2)
+    print(f"Shared learner update pair (critic twice, actor once: policy_delay {sh.policy_delay}; batch "
+          f"{sh.batch_size} x {m} agents, hidden {list(sh.hidden)}): {w_pair * 1e3:.2f} ms wall, {c_pair * 1e3:.2f} ms CPU")
+    per_step_paper = c_stacked / mc.update_every
+    per_step_shared = c_pair / 2 / sh.update_every
+    print(f"  update cost per env step: paper {per_step_paper * 1e3:.2f} ms (every {mc.update_every}), shared "
+          f"{per_step_shared * 1e3:.2f} ms (every {sh.update_every}); ratio {per_step_paper / per_step_shared:.2f} x")
 
     episodes = 2 if args.quick else 4
-    warmup = b  # updates start as soon as a batch is in the buffer, so almost every slot updates
-    bench_cfg = dataclasses.replace(cfg, maddpg=dataclasses.replace(
-        mc, warmup_steps=warmup, eval_every=10_000, checkpoint_every=10_000, eval_episodes=1))
-    t0, c0 = time.perf_counter(), time.process_time()
-    result = train(bench_cfg, "lere_opt", motion="fm", episodes=episodes, seed=0, progress=False,
-                   eval_seeds=(10_000,))
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    steps = result.env_steps
-    sps_updates = float(np.mean([h["steps_per_s"] for h in result.history[1:]]))
-    print(f"End-to-end FM training ({episodes} episodes x {sc.episode_length} slots, lere_opt, updates every slot "
-          f"after {warmup} warm-up steps, 1 thread):")
-    print(f"  {steps} env steps in {wall:.1f} s wall, {cpu:.1f} s CPU (incl. set-up and the final evaluation)")
-    print(f"  {sps_updates:.1f} env steps/s wall with updates (episodes after the first)")
-    # The cost of one training step on one core: an FM env step plus one update (CPU time, so the
-    # estimate does not depend on how busy a shared machine is).
+    rates = {}
+    for label, cfg in (("paper", paper_cfg), ("shared", base)):
+        warmup = cfg.maddpg.batch_size  # updates start as soon as a batch is in the buffer
+        bench_cfg = dataclasses.replace(cfg, maddpg=dataclasses.replace(
+            cfg.maddpg, warmup_steps=warmup, eval_every=10_000, checkpoint_every=10_000, eval_episodes=1))
+        t0, c0 = time.perf_counter(), time.process_time()
+        result = train(bench_cfg, "lere_opt", motion="fm", episodes=episodes, seed=0, progress=False,
+                       eval_seeds=(10_000,))
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        rates[label] = cpu / result.env_steps
+        print(f"End-to-end FM training, {label} learner ({episodes} episodes x {sc.episode_length} slots, lere_opt, "
+              f"updates every {cfg.maddpg.update_every} slot(s) after {warmup} steps, 1 thread): {result.env_steps} "
+              f"env steps in {wall:.1f} s wall, {cpu:.1f} s CPU = {1.0 / rates[label]:.1f} env steps per CPU second "
+              "(set-up and the final evaluation included)")
+    print(f"  shared / paper throughput: {rates['paper'] / rates['shared']:.2f} x")
+    env_cpu = _env_step_cpu(sc, 20 if args.quick else 60)
+    paper_steps = 2_000 * sc.episode_length
+    print(f"  FM env step {env_cpu * 1e3:.1f} ms CPU; one core trains the paper learner's 2000-episode preset in about "
+          f"{paper_steps * (env_cpu + per_step_paper) / 3600.0:.1f} h and 2000 episodes of the shared learner in "
+          f"{paper_steps * (env_cpu + per_step_shared) / 3600.0:.1f} h (periodic evaluations add to both)")
+
+
+def _batches(m: int, o: int, a: int, b: int) -> list[dict[str, torch.Tensor]]:
+    from lere.marl import Batch
+    from lere.marl.maddpg import batch_to_tensors
+
+    rng = np.random.default_rng(0)
+    return [batch_to_tensors(Batch(obs=rng.normal(size=(b, m, o)).astype(np.float32),
+                                   actions=rng.uniform(-1, 1, (b, m, a)).astype(np.float32),
+                                   rewards=rng.normal(size=(b, m)).astype(np.float32),
+                                   next_obs=rng.normal(size=(b, m, o)).astype(np.float32)), torch.device("cpu"))
+            for _ in range(8)]
+
+
+def _env_batches(sc, b: int) -> list:
+    from lere.env import UavCellFreeEnv
+    from lere.marl import ReplayBuffer
+    from lere.rewards import get_reward
+
+    env = UavCellFreeEnv(sc, motion="im", reward=get_reward("lere_opt"))
+    buffer = ReplayBuffer(4 * b, env.n_agents, env.obs_dim, env.action_dim, rng=np.random.default_rng(0))
+    rng = np.random.default_rng(1)
+    obs = env.reset_arrays(seed=0)
+    while len(buffer) < 2 * b:
+        action = rng.uniform(-1, 1, (env.n_agents, env.action_dim))
+        nxt, r, done, _ = env.step_arrays(action)
+        buffer.add(obs, action, r, nxt)
+        obs = env.reset_arrays() if done else nxt
+    return [buffer.sample(b) for _ in range(8)]
+
+
+def _env_step_cpu(sc, n: int) -> float:
+    from lere.env import UavCellFreeEnv
+    from lere.rewards import get_reward
+
     env = UavCellFreeEnv(sc, motion="fm", reward=get_reward("lere_opt"))
     env.reset_arrays(seed=0)
-    act_rng = np.random.default_rng(1)
-    n_env = 20 if args.quick else 60
+    rng = np.random.default_rng(1)
     c0 = time.process_time()
-    for _ in range(n_env):
-        if env.step_arrays(act_rng.uniform(-1, 1, (m, a)))[2]:
+    for _ in range(n):
+        if env.step_arrays(rng.uniform(-1, 1, (env.n_agents, env.action_dim)))[2]:
             env.reset_arrays()
-    env_cpu = (time.process_time() - c0) / n_env
-    paper_episodes = 2_000
-    paper_steps = paper_episodes * sc.episode_length
-    per_step = env_cpu + c_stacked
-    print(f"  FM env step {env_cpu * 1e3:.1f} ms CPU + update {c_stacked * 1e3:.1f} ms CPU = {per_step * 1e3:.1f} ms "
-          f"per training step on one core")
-    print(f"  paper-scale run ({paper_episodes} episodes = {paper_steps} steps, preset 'paper'): about "
-          f"{paper_steps * per_step / 3600.0:.1f} h of one core ({paper_steps / sps_updates / 3600.0:.1f} h at this "
-          "run's wall rate; periodic evaluations add to it)")
+    return (time.process_time() - c0) / n
 
 
 if __name__ == "__main__":

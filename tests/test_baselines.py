@@ -37,7 +37,7 @@ def run(env, policy, seed):
 
 
 def test_registry_and_protocol():
-    assert set(POLICIES) == {"kmeans-ppa", "random", "hover"}
+    assert set(POLICIES) == {"kmeans-ppa", "lloyd-ppa", "random", "hover"}
     for name in POLICIES:
         p = make_policy(name, seed=3)
         assert isinstance(p, Policy) and p.name == name

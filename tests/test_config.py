@@ -22,9 +22,13 @@ def test_defaults_match_paper_table():
     assert math.isclose(r.wavelength, 0.15)
     s = ScenarioConfig()
     assert (s.n_uavs, s.n_ues, s.episode_length) == (4, 10, 100)
-    m = LereConfig().maddpg
-    assert m.hidden == (256, 256) and (m.lr_actor, m.lr_critic, m.gamma, m.tau) == (3e-4, 1e-3, 0.99, 0.001)
+    # the paper's MADDPG (Table) is MaddpgConfig.paper(); the default learner keeps its networks and rates
+    m = MaddpgConfig.paper()
+    assert m.learner == "paper" and m.hidden == (256, 256)
+    assert (m.lr_actor, m.lr_critic, m.gamma, m.tau) == (3e-4, 1e-3, 0.99, 0.001)
     assert (m.buffer_size, m.batch_size) == (50_000, 128)
+    d = LereConfig().maddpg
+    assert d.learner == "shared" and d.hidden == m.hidden and (d.lr_actor, d.lr_critic) == (m.lr_actor, m.lr_critic)
 
 
 def test_derived_quantities_closed_form():

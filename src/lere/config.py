@@ -28,6 +28,7 @@ __all__ = [
     "RadioParams",
     "ScenarioConfig",
     "MaddpgConfig",
+    "PAPER_MADDPG",
     "EvolutionConfig",
     "LereConfig",
     "load_config",
@@ -241,6 +242,11 @@ class ScenarioConfig:
                                      0.0, None, lo_open=True)
     ue_order: str = param("gain", "order of the UEs in each agent's per-UE observation blocks and power action: "
                           "'gain' (strongest beta_mk first, layout-invariant) or 'index'", choices=("gain", "index"))
+    ue_layout: str = param("episode", "user layout: 'episode' (a new uniform layout every episode: a policy must "
+                           "generalise over layouts) or 'fixed' (one layout drawn from layout_seed, kept for "
+                           "training and testing; episodes vary the initial UAV states and the radio draws)",
+                           choices=("episode", "fixed"))
+    layout_seed: int = param(0, "seed of the one user layout when ue_layout = 'fixed'", 0, None)
     per_min_displacement: float = param(1.0, "PER denominator floor for tiny commanded moves [m]",
                                         0.0, None, lo_open=True)
     flight: FlightParams = field(default_factory=FlightParams)
@@ -276,23 +282,56 @@ class ScenarioConfig:
 # ----------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class MaddpgConfig:
-    """MADDPG hyper-parameters; the paper's values, plus documented choices for exploration."""
+    """MADDPG hyper-parameters.
 
+    ``learner`` picks the architecture. ``"shared"`` (the default, the one that learns the deployment
+    within a 30-minute budget; docs/design.md "Learner") shares one actor and one agent-centred twin
+    critic across the UAVs, adds TD3's clipped double-Q target, target-policy smoothing and delayed
+    actor updates, and writes each action as a learned residual on a decentralized prior (the Lloyd
+    step toward the agent's own Voronoi cell and PPA power, both computed from the agent's own
+    observation) held by a non-vanishing anchor. ``"paper"`` is Section VI-B literally: one actor and
+    one critic per UAV on the global observation. :meth:`paper` gives the paper's learner with the
+    paper's Table values. Fields marked "(shared)" are read by the shared learner only.
+    """
+
+    learner: str = param("shared", "architecture: 'shared' (shared actor / agent-centred twin critic, residual "
+                         "heads on the Lloyd-PPA prior) or 'paper' (per-UAV actors and critics, Section VI-B)",
+                         choices=("shared", "paper"))
     hidden: tuple[int, ...] = param((256, 256), "l_NN: hidden-layer widths of actor and critic", 1, 4096)
     lr_actor: float = param(3e-4, "eta_a: actor learning rate", 0.0, 1.0, lo_open=True)
     lr_critic: float = param(1e-3, "eta_c: critic learning rate", 0.0, 1.0, lo_open=True)
-    gamma: float = param(0.99, "gamma: discount factor", 0.0, 1.0)
+    gamma: float = param(0.95, "gamma: discount factor (paper 0.99; 0.95 lets values propagate within a "
+                         "30-minute budget: a UAV reaches its cell in ~10 slots)", 0.0, 1.0)
     reward_scale: float = param(1.0, "factor on the rewards in the TD target (keeps Q ~ r / (1 - gamma) near O(10) "
                                 "for the critic; logged rewards and returns stay unscaled)", 0.0, None, lo_open=True)
-    tau: float = param(0.001, "tau_s: soft target-update coefficient", 0.0, 1.0, lo_open=True)
-    buffer_size: int = param(50_000, "|D|: replay capacity (joint transitions)", 1, None)
-    batch_size: int = param(128, "B_size: minibatch size", 1, None)
-    warmup_steps: int = param(1_000, "uniform-random steps before the first update", 0, None)
-    update_every: int = param(1, "env steps between update rounds", 1, None)
+    tau: float = param(0.005, "tau_s: soft target-update coefficient (paper 0.001; 0.005 is TD3's value)",
+                       0.0, 1.0, lo_open=True)
+    buffer_size: int = param(100_000, "|D|: replay capacity (joint transitions)", 1, None)
+    batch_size: int = param(256, "B_size: minibatch size (paper 128)", 1, None)
+    warmup_steps: int = param(2_000, "env steps before the first update (paper learner: uniform-random actions; "
+                              "shared learner: the prior policy plus noise)", 0, None)
+    update_every: int = param(4, "env steps between update rounds (paper 1; one update per 4 steps spends the "
+                              "budget on more episodes)", 1, None)
     updates_per_round: int = param(1, "gradient updates per update round", 1, None)
-    noise_std_start: float = param(0.3, "initial Gaussian exploration std (action units)", 0.0, None)
-    noise_std_end: float = param(0.05, "final Gaussian exploration std", 0.0, None)
-    noise_decay_episodes: int = param(200, "episodes of linear decay from start to end std", 1, None)
+    noise: str = param("ou", "exploration process: 'gaussian' (independent per step) or 'ou' (Ornstein-Uhlenbeck, "
+                       "correlated over slots, so a position offset persists long enough for the flight "
+                       "dynamics to act on it)", choices=("gaussian", "ou"))
+    ou_theta: float = param(0.15, "OU mean-reversion rate per slot (noise='ou')", 0.0, 1.0, lo_open=True)
+    noise_std_start: float = param(0.4, "initial exploration std (action units; the OU stationary std)", 0.0, None)
+    noise_std_end: float = param(0.15, "final exploration std, the floor after the decay", 0.0, None)
+    noise_decay_episodes: int = param(500, "episodes of linear decay from start to end std", 1, None)
+    twin_critics: bool = param(True, "(shared) TD3 clipped double-Q: two critics, the target takes their minimum")
+    policy_delay: int = param(2, "(shared) critic updates per actor and target update (TD3)", 1, None)
+    target_noise_std: float = param(0.2, "(shared) target-policy smoothing noise std (TD3)", 0.0, None)
+    target_noise_clip: float = param(0.5, "(shared) clip of the target-policy smoothing noise", 0.0, None)
+    prior: str = param("lloyd-ppa", "(shared) the action prior the actor's output is a residual on: 'lloyd-ppa' "
+                       "(Lloyd step and PPA power from the agent's own observation) or 'none'",
+                       choices=("lloyd-ppa", "none"))
+    prior_altitude: float = param(0.25, "(shared) the Lloyd prior's altitude as a fraction of Q's altitude range "
+                                  "(0 = z_min, 1 = z_max)", 0.0, 1.0)
+    anchor_weight: float = param(1.0, "(shared) weight of the L2 anchor on the actor's residual (pre-tanh) "
+                                 "against the Q term normalised by its mean magnitude (TD3+BC); it never "
+                                 "decays, so the critic's gradient cannot walk the policy far off the prior", 0.0, None)
     grad_clip: float = param(1.0, "gradient-norm clip for actor and critic", 0.0, None, lo_open=True)
     actor_preact_reg: float = param(1e-3, "L2 weight on the actor's pre-tanh output in the actor loss (the "
                                     "original MADDPG code's regulariser; keeps tanh out of saturation)", 0.0, None)
@@ -309,6 +348,20 @@ class MaddpgConfig:
         if self.noise_std_end > self.noise_std_start:
             raise ConfigError(f"MaddpgConfig.noise_std_end = {self.noise_std_end} exceeds noise_std_start = "
                               f"{self.noise_std_start}; exploration noise decays")
+
+    @classmethod
+    def paper(cls, **overrides: Any) -> MaddpgConfig:
+        """Section VI-B's MADDPG with the paper's Table values (gamma 0.99, tau 0.001, batch 128, buffer 5e4,
+        an update every step) and Gaussian exploration 0.3 -> 0.05 over 200 episodes after 1000 uniform steps."""
+        return cls(**{**PAPER_MADDPG, **overrides})
+
+
+PAPER_MADDPG: dict[str, Any] = {"learner": "paper", "gamma": 0.99, "tau": 0.001, "buffer_size": 50_000,
+                                "batch_size": 128, "warmup_steps": 1_000, "update_every": 1, "noise": "gaussian",
+                                "noise_std_start": 0.3, "noise_std_end": 0.05, "noise_decay_episodes": 200}
+"""The MaddpgConfig fields that differ between the default (shared) learner and the paper's MADDPG:
+Section VI-B's architecture with the Table's gamma, tau, buffer and batch, an update every step, and
+Gaussian exploration; presets named 'paper' apply these."""
 
 
 # ----------------------------------------------------------------------------------------------

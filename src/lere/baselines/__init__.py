@@ -11,13 +11,15 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from lere.baselines.kmeans_ppa import KMeansPPA, kmeans_targets, ppa_power
+from lere.baselines.lloyd import LloydPPA, lloyd_targets
 from lere.baselines.simple import HoverPolicy, RandomPolicy
 from lere.env.policy import Policy
 
-__all__ = ["KMeansPPA", "RandomPolicy", "HoverPolicy", "POLICIES", "make_policy", "ppa_power", "kmeans_targets"]
+__all__ = ["KMeansPPA", "LloydPPA", "lloyd_targets", "RandomPolicy", "HoverPolicy", "POLICIES", "make_policy", "ppa_power", "kmeans_targets"]
 
 POLICIES: dict[str, Callable[..., Policy]] = {
     "kmeans-ppa": KMeansPPA,
+    "lloyd-ppa": LloydPPA,
     "random": RandomPolicy,
     "hover": HoverPolicy,
 }

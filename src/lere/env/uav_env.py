@@ -16,7 +16,10 @@ Initial state (DESIGN.md "Environment"): positions uniform in Q, redrawn by reje
 pairs are at least d_min apart; horizontal velocity in a uniform random direction with speed
 U(0, max_initial_speed) (a horizontal transit: vertical speeds above the climb/descent caps would
 be unphysical); level attitude with uniform random yaw, zero body rates; rotors at hover speed.
-UEs uniform in the area at ``radio.ue_height``, fixed within an episode.
+UEs uniform in the area at ``radio.ue_height``, fixed within an episode. With
+``ScenarioConfig.ue_layout = "fixed"`` every episode uses the one layout :func:`fixed_ue_layout` draws
+from ``layout_seed`` (the paper's reading: one user configuration, episodes differ in the initial UAV
+states and the radio draws); the other streams are the same as with ``"episode"``.
 
 Action layout: ``[a_q (3), a_rho (K)]`` per agent; entry j of agent m's ``a_rho`` is for UE
 ``env.ue_order[m, j]`` (strongest channel first by default, the order of the observation's per-UE
@@ -43,7 +46,7 @@ from lere.env.record import EpisodeRecord, StepRecord
 from lere.flight import QuadState, execute_fm, execute_im
 from lere.radio import channel_statistics, downlink_terms
 
-__all__ = ["UavCellFreeEnv", "MOTIONS"]
+__all__ = ["UavCellFreeEnv", "MOTIONS", "fixed_ue_layout"]
 
 MOTIONS = ("fm", "im")
 """execution models: finite-horizon flight (FM, Algorithm 1) or ideal motion (IM, q_act = q_tgt)"""
@@ -51,6 +54,13 @@ MOTIONS = ("fm", "im")
 _OPTION_KEYS = ("ue_positions", "uav_positions", "uav_velocities")
 _PLACEMENT_TRIES = 10_000
 _TINY = 1e-9
+_LAYOUT_STREAM = 0x1A70  # keeps the fixed layout's stream apart from any episode seed's
+
+
+def fixed_ue_layout(config: ScenarioConfig) -> np.ndarray:
+    """The UE positions (K,2) of ``ue_layout = "fixed"``: uniform in the area, drawn from ``layout_seed`` alone."""
+    rng = np.random.default_rng(np.random.SeedSequence([config.layout_seed, _LAYOUT_STREAM]))
+    return rng.uniform(0.0, config.area_size, size=(config.n_ues, 2))
 
 
 class UavCellFreeEnv(ParallelEnv):
@@ -107,6 +117,7 @@ class UavCellFreeEnv(ParallelEnv):
         self._low = np.asarray(config.region_low, dtype=np.float64)
         self._high = np.asarray(config.region_high, dtype=np.float64)
         self._ue_z = config.radio.ue_height
+        self._fixed_layout = fixed_ue_layout(config) if config.ue_layout == "fixed" else None
         self._seed_seq: np.random.SeedSequence | None = None
         self.episode_seed: int | None = None
         """an integer derived from this episode's seed sequence (e.g. a baseline's ``random_state``)"""
@@ -196,7 +207,8 @@ class UavCellFreeEnv(ParallelEnv):
         m, k = self.config.n_uavs, self.config.n_ues
         ue_xy = fixed.get("ue_positions")
         if ue_xy is None:
-            ue_xy = ue_rng.uniform(0.0, self.config.area_size, size=(k, 2))
+            ue_xy = self._fixed_layout if self._fixed_layout is not None \
+                else ue_rng.uniform(0.0, self.config.area_size, size=(k, 2))
         self.ue_positions = np.column_stack([ue_xy, np.full(k, self._ue_z)])
         self.ue_positions.setflags(write=False)
 

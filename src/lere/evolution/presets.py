@@ -2,7 +2,8 @@
 
 A preset overrides the scenario's episode length and Monte Carlo realizations, the MADDPG schedule
 and the evolution budget; physics and radio constants stay at their defaults. ``paper`` is the
-paper's loop (I = 3, C = 3; EUREKA 5 x 16, T = 100) with our training budget per candidate.
+paper's loop (I = 3, C = 3; EUREKA 5 x 16, T = 100) with the paper's MADDPG (``PAPER_MADDPG``) and our
+training budget per candidate; smoke and quick train with the default (shared) learner.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from lere.config import LereConfig, config_from_dict, config_to_dict
+from lere.config import PAPER_MADDPG, LereConfig, config_from_dict, config_to_dict
 
 __all__ = ["EVOLVE_PRESETS", "apply_evolve_preset"]
 
@@ -31,8 +32,8 @@ EVOLVE_PRESETS: dict[str, dict[str, Any]] = {
                       "train_episodes": 30, "eval_episodes": 3, "rlac_episodes_per_policy": 2},
     },
     "paper": {
-        "maddpg": {"warmup_steps": 2_000, "noise_decay_episodes": 1_000, "eval_every": 50, "eval_episodes": 5,
-                   "checkpoint_every": 25},
+        "maddpg": {**PAPER_MADDPG, "warmup_steps": 2_000, "noise_decay_episodes": 1_000, "eval_every": 50,
+                   "eval_episodes": 5, "checkpoint_every": 25},
         "evolution": {"iterations": 3, "candidates": 3, "eureka_iterations": 5, "eureka_candidates": 16,
                       "train_episodes": 1_500, "eval_episodes": 20, "rlac_episodes_per_policy": 4},
     },

@@ -98,7 +98,8 @@ def _policy_scores(ctx: ReproContext, seeds: list[int]) -> dict[str, list[float]
         _, agent, _ = load_run(job.directory(ctx.jobs_root) / "train")
         scores[f"{method}-FM"] = [float(evaluate(agent.policy(), scenario, motion="fm", episodes=1, seed=s).S_ep[0])
                                   for s in seeds]
-    for name, label in (("kmeans-ppa", "K-means-PPA"), ("random", "Random"), ("hover", "Hover")):
+    baselines = (("kmeans-ppa", "K-means-PPA"), ("lloyd-ppa", "Lloyd-PPA"), ("random", "Random"), ("hover", "Hover"))
+    for name, label in baselines:
         scores[label] = [float(evaluate(POLICIES[name](), scenario, motion="fm", episodes=1, seed=s).S_ep[0])
                          for s in seeds]
     return scores

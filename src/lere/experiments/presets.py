@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
+from lere.config import PAPER_MADDPG
+
 __all__ = ["ReproducePreset", "PRESETS", "get_preset"]
 
 
@@ -54,9 +56,9 @@ class ReproducePreset:
     """MaddpgConfig fields this budget overrides (the paper's values stay where it overrides none)"""
 
 
-# Budgets of 1e3-1e4 updates: the critic's targets must track faster than at the paper's tau = 0.001 and
-# gamma = 0.99, whose fixed point is ~1 / (tau (1 - gamma)) = 1e5 updates away (see lere.marl.TRAIN_PRESETS).
-_SHORT_BUDGET = MappingProxyType({"tau": 0.005, "gamma": 0.9, "noise_std_start": 0.6})
+# smoke and quick train the default (shared) learner; paper trains the paper's MADDPG (Section VI-B, the
+# Table's values), which its report says.
+_PAPER_LEARNER = MappingProxyType(dict(PAPER_MADDPG))
 
 
 PRESETS: dict[str, ReproducePreset] = {
@@ -64,17 +66,17 @@ PRESETS: dict[str, ReproducePreset] = {
         name="smoke", episodes=2, episode_length=8, realizations=16, eval_realizations=32, seeds=(0,),
         eval_episodes=1, antennas=(6,), scales=((2, 4), (4, 10)), flight_preset="smoke",
         lere_iterations=1, lere_candidates=2, eureka_iterations=1, eureka_candidates=2, evolution_episodes=2,
-        oracle_layouts=1, oracle_generations=1, workers=2, maddpg=_SHORT_BUDGET),
+        oracle_layouts=1, oracle_generations=1, workers=2),
     "quick": ReproducePreset(
         name="quick", episodes=20, episode_length=40, realizations=64, eval_realizations=200, seeds=(0, 1),
         eval_episodes=4, antennas=(4, 6, 8), scales=((3, 8), (4, 10), (6, 16)), flight_preset="quick",
         lere_iterations=3, lere_candidates=3, eureka_iterations=2, eureka_candidates=4, evolution_episodes=4,
-        oracle_layouts=2, oracle_generations=4, workers=2, maddpg=_SHORT_BUDGET),
+        oracle_layouts=2, oracle_generations=4, workers=2),
     "paper": ReproducePreset(
         name="paper", episodes=1500, episode_length=100, realizations=200, eval_realizations=1000,
         seeds=(0, 1, 2), eval_episodes=20, antennas=(2, 4, 6, 8, 10), scales=((3, 8), (4, 10), (5, 12), (6, 16)),
         flight_preset="paper", lere_iterations=3, lere_candidates=3, eureka_iterations=5, eureka_candidates=16,
-        evolution_episodes=1500, oracle_layouts=5, oracle_generations=40, workers=2),
+        evolution_episodes=1500, oracle_layouts=5, oracle_generations=40, workers=2, maddpg=_PAPER_LEARNER),
 }
 
 

@@ -1,5 +1,7 @@
-"""MADDPG under CTDE (Section VI-B): stacked per-UAV actors and centralized critics, training runs
-with checkpoints and exact resume, and evaluation of any policy on fixed test seeds.
+"""MADDPG under CTDE (Section VI-B): the paper's stacked per-UAV actors and centralized critics
+(``MADDPG``) and the default shared learner (``SharedMADDPG``: shared actor, agent-centred twin
+critic, residual heads on the Lloyd-PPA prior), training runs with checkpoints and exact resume, and
+evaluation of any policy on fixed test seeds.
 
     from lere.config import LereConfig
     from lere.marl import train, evaluate
@@ -9,10 +11,13 @@ with checkpoints and exact resume, and evaluation of any policy on fixed test se
 """
 
 from lere.marl.evaluation import EvalResult, evaluate, t_interval
+from lere.marl.learner import LEARNERS, Learner, make_learner
 from lere.marl.maddpg import MADDPG, MaddpgPolicy
-from lere.marl.noise import GaussianNoise
+from lere.marl.noise import GaussianNoise, OUNoise
 from lere.marl.replay import Batch, ReplayBuffer
+from lere.marl.shared import SharedMADDPG
 from lere.marl.trainer import TRAIN_PRESETS, TrainResult, apply_preset, load_run, resolve_reward, train
 
-__all__ = ["MADDPG", "MaddpgPolicy", "ReplayBuffer", "Batch", "GaussianNoise", "train", "TrainResult",
-           "evaluate", "EvalResult", "t_interval", "load_run", "TRAIN_PRESETS", "apply_preset", "resolve_reward"]
+__all__ = ["MADDPG", "SharedMADDPG", "Learner", "LEARNERS", "make_learner", "MaddpgPolicy", "ReplayBuffer", "Batch",
+           "GaussianNoise", "OUNoise", "train", "TrainResult", "evaluate", "EvalResult", "t_interval", "load_run",
+           "TRAIN_PRESETS", "apply_preset", "resolve_reward"]

@@ -22,7 +22,10 @@ from lere.config import ScenarioConfig
 from lere.env import EpisodeRecord, Policy, UavCellFreeEnv
 from lere.env.uav_env import MOTIONS
 
-__all__ = ["EvalResult", "evaluate", "t_interval", "EpisodeTermStats"]
+__all__ = ["EvalResult", "evaluate", "t_interval", "EpisodeTermStats", "STACKED_DISTANCE"]
+
+STACKED_DISTANCE = 50.0
+"""[m] two UAVs closer than this at the end of an episode count as stacked (``stacked_fraction``)"""
 
 
 def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float]:
@@ -87,6 +90,9 @@ class EvalResult:
     """(E,) cooperative return under the env's reward"""
     terms: tuple[dict[str, float], ...]
     """per episode: return and per-component mean/var across agents"""
+    closest_pair: np.ndarray | None = None
+    """(E,) the smallest distance between two UAVs at the end of each episode [m] (stacked UAVs serve
+    the same users: a deployment failure the S_ep average can hide)"""
     records: tuple[EpisodeRecord, ...] | None = None
     """the logged episodes (``keep_records=True``), with reward terms in their meta"""
     n_antennas: int = 0
@@ -120,6 +126,10 @@ class EvalResult:
                 "PER_ep_mean": self.PER_ep_mean, "PER_ep_ci95": ci(self.PER_ep_ci),
                 "return_mean": float(np.mean(self.returns)),
                 "S_ep": self.S_ep.tolist(), "PER_ep": self.PER_ep.tolist(), "returns": self.returns.tolist(),
+                **({} if self.closest_pair is None else {
+                    "closest_pair": self.closest_pair.tolist(),
+                    "closest_pair_median": float(np.median(self.closest_pair)),
+                    "stacked_fraction": float(np.mean(self.closest_pair < STACKED_DISTANCE))}),
                 **self.extra}
 
 
@@ -153,7 +163,7 @@ def evaluate(policy: Policy, config: ScenarioConfig | None = None, motion: str =
         seeds = tuple(int(s) for s in seeds)
         if not seeds or any(s < 0 for s in seeds):
             raise ValueError(f"seeds must be a non-empty sequence of non-negative integers, got {seeds!r}")
-    s_ep, per_ep, rets, terms, records = [], [], [], [], []
+    s_ep, per_ep, rets, terms, records, closest = [], [], [], [], [], []
     iterator: Any = seeds
     if progress:
         from tqdm import tqdm
@@ -173,10 +183,14 @@ def evaluate(policy: Policy, config: ScenarioConfig | None = None, motion: str =
         per_ep.append(metrics["PER_ep"])
         rets.append(summary["return"])
         terms.append(summary)
+        q = env.uav_positions
+        pair = np.linalg.norm(q[:, None, :] - q[None, :, :], axis=2) + np.diag(np.full(len(q), np.inf))
+        closest.append(float(pair.min()) if len(q) > 1 else math.inf)
         if keep_records:
             records.append(env.episode_record(meta={"policy": getattr(policy, "name", type(policy).__name__),
                                                     "seed": s, "reward_summary": summary}))
     return EvalResult(policy=getattr(policy, "name", type(policy).__name__), motion=motion, seeds=seeds,
                       S_ep=np.asarray(s_ep), PER_ep=np.asarray(per_ep), returns=np.asarray(rets),
-                      terms=tuple(terms), records=tuple(records) if keep_records else None,
+                      terms=tuple(terms), closest_pair=np.asarray(closest),
+                      records=tuple(records) if keep_records else None,
                       n_antennas=config.radio.n_antennas, realizations=int(realizations))

@@ -23,7 +23,7 @@ import torch
 
 from lere.config import MaddpgConfig
 from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent, soft_update_
-from lere.marl.noise import GaussianNoise
+from lere.marl.noise import make_noise
 from lere.marl.replay import Batch
 
 __all__ = ["MADDPG", "MaddpgPolicy", "batch_to_tensors"]
@@ -68,8 +68,7 @@ class MADDPG:
             p.requires_grad_(False)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr_actor, fused=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr_critic, fused=True)
-        self.noise = GaussianNoise(config.noise_std_start, config.noise_std_end, config.noise_decay_episodes,
-                                   np.random.default_rng(np.random.SeedSequence([self.seed, 1])))
+        self.noise = make_noise(config, np.random.default_rng(np.random.SeedSequence([self.seed, 1])))
         self.episode = 0
         """episodes completed so far (sets the noise std; advanced by the trainer)"""
         self.updates = 0
@@ -159,7 +158,7 @@ class MADDPG:
         A deep copy: ``Optimizer.load_state_dict`` keeps the given moment tensors by reference, so a
         shallow state handed to another learner would make the two share their Adam moments.
         """
-        return copy.deepcopy({"dims": self.dims(), "hidden": list(self.config.hidden), "seed": self.seed,
+        return copy.deepcopy({"learner": "paper", "dims": self.dims(), "hidden": list(self.config.hidden), "seed": self.seed,
                 "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
                 "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
                 "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
@@ -167,8 +166,9 @@ class MADDPG:
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict`; a state for other dimensions or widths is a ValueError."""
-        if state.get("dims") != self.dims() or list(state.get("hidden", [])) != list(self.config.hidden):
-            raise ValueError(f"MADDPG state is for dims {state.get('dims')} and hidden {state.get('hidden')}; "
+        if state.get("learner", "paper") != "paper" or state.get("dims") != self.dims() \
+                or list(state.get("hidden", [])) != list(self.config.hidden):
+            raise ValueError(f"MADDPG state is for learner {state.get('learner', 'paper')!r}, dims {state.get('dims')} and hidden {state.get('hidden')}; "
                              f"this learner has dims {self.dims()} and hidden {list(self.config.hidden)}")
         self.actor.load_state_dict(state["actor"])
         self.critic.load_state_dict(state["critic"])

@@ -35,12 +35,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from lere.config import LereConfig, config_from_dict, config_to_dict, load_config, save_config
+from lere.config import PAPER_MADDPG, LereConfig, config_from_dict, config_to_dict, load_config, save_config
 from lere.env import UavCellFreeEnv
 from lere.env.uav_env import MOTIONS
 from lere.io import atomic_write, atomic_write_json, atomic_write_text
 from lere.marl.evaluation import EpisodeTermStats, EvalResult, evaluate
-from lere.marl.maddpg import MADDPG
+from lere.marl.learner import Learner, make_learner
 from lere.marl.plots import plot_learning_curve
 from lere.marl.replay import ReplayBuffer
 
@@ -59,19 +59,13 @@ TRAIN_PRESETS: dict[str, dict[str, Any]] = {
                            "radio": {"realizations": 16, "eval_realizations": 16}},
               "maddpg": {"hidden": (64, 64), "buffer_size": 2_000, "batch_size": 16, "warmup_steps": 10,
                          "noise_decay_episodes": 3, "eval_every": 2, "eval_episodes": 1, "checkpoint_every": 1}},
-    # a quarter hour on one core: full-length episodes and the paper's networks, learning rates, batch and
-    # buffer. A critic with target networks approaches its fixed point with time constant about
-    # 1 / (tau (1 - gamma)) updates: 1e5 at the paper's tau 0.001 and gamma 0.99, far beyond this budget
-    # of ~3e4 updates. So the targets track faster (tau 0.005, CleanRL's DDPG value), the horizon is
-    # shorter (gamma 0.9: 2e3 updates; a UAV crosses a cluster in ~10 slots) and exploration starts
-    # wider (std 0.6 -> 0.05 over half the run). Measured at 150 episodes: test S_ep 3.2 (FM and IM)
-    # with gamma 0.9; at 0.99 the critic's Q still climbs at the end of 300 episodes and S_ep stays ~2.
-    "quick": {"episodes": 300,
-              "maddpg": {"warmup_steps": 2_000, "tau": 0.005, "gamma": 0.9, "noise_std_start": 0.6,
-                         "noise_decay_episodes": 150, "eval_every": 25, "eval_episodes": 5, "checkpoint_every": 10}},
-    # the paper's hyper-parameters (Table) and T = 100; the episode budget is ours (not in the paper).
+    # a quarter hour on one core with the default (shared) learner: full-length episodes, its defaults.
+    "quick": {"episodes": 400,
+              "maddpg": {"noise_decay_episodes": 200, "eval_every": 25, "eval_episodes": 5, "checkpoint_every": 10}},
+    # the paper's MADDPG (Section VI-B, PAPER_MADDPG: the Table's values) and T = 100; the episode budget
+    # and the exploration schedule are ours (not in the paper).
     "paper": {"episodes": 2_000,
-              "maddpg": {"warmup_steps": 2_000, "noise_decay_episodes": 1_000, "eval_every": 50,
+              "maddpg": {**PAPER_MADDPG, "warmup_steps": 2_000, "noise_decay_episodes": 1_000, "eval_every": 50,
                          "eval_episodes": 5, "checkpoint_every": 25}},
 }
 """preset name -> {"episodes": n, "scenario": {...}, "maddpg": {...}} overrides of a LereConfig"""
@@ -116,7 +110,7 @@ def resolve_reward(reward: Any) -> Any:
 class TrainResult:
     """What a training run produced."""
 
-    agent: MADDPG
+    agent: Learner
     history: list[dict[str, Any]]
     """one row per episode: episode, S_ep, PER_ep, return, steps_per_s, component mean/var, losses"""
     evaluations: list[dict[str, Any]]
@@ -228,7 +222,7 @@ def _tensorboard(run_dir: Path | None) -> Any:
 # ----------------------------------------------------------------------------------------------
 # checkpoint
 # ----------------------------------------------------------------------------------------------
-def _checkpoint_state(agent: MADDPG, buffer: ReplayBuffer, save_buffer: bool, episode: int, env_steps: int,
+def _checkpoint_state(agent: Learner, buffer: ReplayBuffer, save_buffer: bool, episode: int, env_steps: int,
                       history: list[dict[str, Any]], evaluations: list[dict[str, Any]]) -> dict[str, Any]:
     buf = buffer.state_dict(include_data=save_buffer)
     if save_buffer:
@@ -242,7 +236,7 @@ def _save_checkpoint(path: Path, state: dict[str, Any]) -> None:
     atomic_write(path, lambda fh: torch.save(state, fh))
 
 
-def _restore(ckpt: dict[str, Any], agent: MADDPG, buffer: ReplayBuffer) -> None:
+def _restore(ckpt: dict[str, Any], agent: Learner, buffer: ReplayBuffer) -> None:
     agent.load_state_dict(ckpt["agent"])
     buf = dict(ckpt["buffer"])
     if "data" in buf:
@@ -358,7 +352,7 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
         torch.set_num_threads(threads)
 
     env = UavCellFreeEnv(config.scenario, motion=motion, reward=reward_obj)
-    agent = MADDPG(env.n_agents, env.obs_dim, env.action_dim, mc, device=dev, seed=int(seed))
+    agent = make_learner(config.scenario, mc, device=dev, seed=int(seed))
     buffer = ReplayBuffer(mc.buffer_size, env.n_agents, env.obs_dim, env.action_dim,
                           rng=np.random.default_rng(np.random.SeedSequence([int(seed), 2])))
     test_seeds = tuple(range(mc.eval_seed, mc.eval_seed + mc.eval_episodes)) if eval_seeds is None \
@@ -455,7 +449,7 @@ def _eval_row(result: EvalResult) -> dict[str, Any]:
     return row
 
 
-def _run_episode(env: UavCellFreeEnv, agent: MADDPG, buffer: ReplayBuffer, episode: int, seed: int,
+def _run_episode(env: UavCellFreeEnv, agent: Learner, buffer: ReplayBuffer, episode: int, seed: int,
                  env_steps: int) -> dict[str, Any]:
     """One exploration episode with its updates; returns the episode's history row."""
     mc = agent.config
@@ -483,7 +477,7 @@ def _run_episode(env: UavCellFreeEnv, agent: MADDPG, buffer: ReplayBuffer, episo
                            **acc.summary(), "steps_per_s": (step - env_steps) / elapsed,
                            "noise_std": agent.noise.std(episode),
                            "updates": agent.updates}
-    for key in ("critic_loss", "actor_loss", "q_mean", "critic_grad_norm", "actor_grad_norm"):
+    for key in ("critic_loss", "actor_loss", "q_mean", "critic_grad_norm", "actor_grad_norm", "residual_rms"):
         row[key] = float(np.mean(losses[key])) if key in losses else None
     return row
 
@@ -491,7 +485,7 @@ def _run_episode(env: UavCellFreeEnv, agent: MADDPG, buffer: ReplayBuffer, episo
 # ----------------------------------------------------------------------------------------------
 # loading
 # ----------------------------------------------------------------------------------------------
-def load_run(run_dir: str | Path, device: str = "cpu") -> tuple[LereConfig, MADDPG, dict[str, Any]]:
+def load_run(run_dir: str | Path, device: str = "cpu") -> tuple[LereConfig, Learner, dict[str, Any]]:
     """The stored config, the trained learner (from ``checkpoint.pt``) and ``run.json`` of a run."""
     run_dir = Path(run_dir)
     meta = _read_run_json(run_dir)
@@ -505,7 +499,6 @@ def load_run(run_dir: str | Path, device: str = "cpu") -> tuple[LereConfig, MADD
     if dims != expected:
         raise ValueError(f"checkpoint in {str(run_dir)!r} was trained for {dims}, but its config.toml describes "
                          f"{expected} (M={sc.n_uavs}, K={sc.n_ues})")
-    agent = MADDPG(dims["n_agents"], dims["obs_dim"], dims["action_dim"], config.maddpg,
-                   device=_check_device(device), seed=int(ckpt["agent"].get("seed", 0)))
+    agent = make_learner(sc, config.maddpg, device=_check_device(device), seed=int(ckpt["agent"].get("seed", 0)))
     agent.load_state_dict(ckpt["agent"])
     return config, agent, {**meta, "episodes_trained": int(ckpt["episode"]), "env_steps": int(ckpt["env_steps"])}
