@@ -13,6 +13,7 @@ import dataclasses
 import math
 import os
 import tomllib
+import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +26,9 @@ from lere.io import atomic_write_text
 __all__ = [
     "ConfigError",
     "FlightParams",
+    "FLIGHT_PROFILES",
+    "with_flight_profile",
+    "apply_flight_profile",
     "RadioParams",
     "ScenarioConfig",
     "MaddpgConfig",
@@ -82,10 +86,22 @@ def _check_scalar(owner: str, name: str, value: Any, kind: type, meta: dict) -> 
         raise ConfigError(f"{where} = {value!r} is outside the allowed range {_range_text(meta)}")
 
 
+def _hints(cls: type) -> dict[str, Any]:
+    """Field types of a parameter dataclass, ``X | None`` read as ``X`` (None only ever means "take the
+    profile's value", resolved in ``__post_init__`` before validation)."""
+    out = {}
+    for name, kind in typing.get_type_hints(cls).items():
+        args = typing.get_args(kind)
+        if isinstance(kind, types.UnionType) and type(None) in args:
+            kind = next(a for a in args if a is not type(None))
+        out[name] = kind
+    return out
+
+
 def _validate(obj: Any) -> None:
     """Check every field of a parameter dataclass against its type and metadata."""
     owner = type(obj).__name__
-    hints = typing.get_type_hints(type(obj))
+    hints = _hints(type(obj))
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
         kind = hints[f.name]
@@ -109,13 +125,33 @@ def _validate(obj: Any) -> None:
 # ----------------------------------------------------------------------------------------------
 # Flight (Sections III, IV; Table "Default Simulation Parameters"; DESIGN.md "Flight")
 # ----------------------------------------------------------------------------------------------
+FLIGHT_PROFILES: dict[str, dict[str, Any]] = {
+    # The paper's table read literally: K_le = 1 1/s makes the roll/pitch loop slower than the horizontal
+    # velocity loop it serves (K_vel g ~ 2.16 1/s), so translation is under-damped (zeta ~ 0.18).
+    "paper": {"k_le": (1.0, 1.0, 0.91), "rate_limit": False, "tilt_limit": "axis"},
+    # PX4's multicopter defaults (MC_ROLL_P = MC_PITCH_P = 6.5, MC_YAW_P = 2.8; body-rate setpoints
+    # limited, tilt limited on its norm): attitude several times faster than translation.
+    "px4": {"k_le": (6.5, 6.5, 2.8), "rate_limit": True, "tilt_limit": "norm"},
+}
+"""Controller profile -> the values it gives the profile-governed FlightParams fields left unset."""
+
+
 @dataclass(frozen=True)
 class FlightParams:
     """Quadrotor airframe, motors, cascaded controller and FM execution horizon.
 
     Airframe: the 1.5 kg F450-class model used by public quadrotor simulators with this parameter
     family; controller gains and rotor coefficients from the paper's table.
+
+    ``profile`` fills the fields of :data:`FLIGHT_PROFILES` (``k_le``, ``rate_limit``, ``tilt_limit``)
+    that are not given explicitly; an explicit value wins. After construction every field holds its
+    resolved value, so ``dataclasses.replace(p, profile=...)`` keeps the old profile's values: switch
+    profiles with :func:`with_flight_profile`.
     """
+
+    profile: str = param("paper", "controller profile: 'paper' (the table's literal gains) or 'px4' (PX4-like "
+                         "attitude loop); sets k_le, rate_limit and tilt_limit unless given",
+                         choices=tuple(FLIGHT_PROFILES))
 
     mass: float = param(1.5, "m_q: vehicle mass [kg] (DESIGN.md)", 0.0, None, lo_open=True)
     gravity: float = param(9.8, "g: gravitational acceleration [m/s^2]", 0.0, None, lo_open=True)
@@ -132,14 +168,24 @@ class FlightParams:
     k_vel_xy: tuple[float, ...] = param((0.22, 0.22), "K_vel,xy: horizontal velocity-loop gains [rad s/m]",
                                         0.0, None, length=2)
     k_vel_z: float = param(0.33, "K_vel,z: vertical velocity-loop gain [throttle s/m]", 0.0, None)
-    k_le: tuple[float, ...] = param((1.0, 1.0, 0.91), "K_le: attitude-loop gains [1/s]", 0.0, None, length=3)
+    k_le: tuple[float, ...] | None = param(None, "K_le: attitude-loop gains [1/s] (profile: paper (1, 1, 0.91), "
+                                           "px4 (6.5, 6.5, 2.8))", 0.0, None, length=3)
+    rate_limit: bool | None = param(None, "clip the body-rate command K_le e_att to +-max_body_rate_deg "
+                                    "(profile: paper False, px4 True)")
+    max_body_rate_deg: tuple[float, ...] = param((220.0, 220.0, 200.0), "body-rate command limits (roll, pitch, "
+                                                 "yaw) when rate_limit [deg/s] (PX4's MC_*RATE_MAX)",
+                                                 0.0, None, lo_open=True, length=3)
+    tilt_limit: str | None = param(None, "how max_tilt_deg caps the roll/pitch references: 'axis' (each one "
+                                   "clipped) or 'norm' (the pair scaled to norm <= cap) (profile: paper axis, "
+                                   "px4 norm)", choices=("axis", "norm"))
     k_lar: tuple[float, ...] = param((0.25, 0.25, 0.25), "K_lar: angular-rate-loop gains [throttle s/rad]",
                                      0.0, None, length=3)
     max_speed_xy: float = param(12.0, "horizontal speed-command cap (norm) [m/s] (DESIGN.md, PX4-like)",
                                 0.0, None, lo_open=True)
     max_climb: float = param(3.0, "climb-rate command cap [m/s] (DESIGN.md)", 0.0, None, lo_open=True)
     max_descent: float = param(2.0, "descent-rate command cap [m/s] (DESIGN.md)", 0.0, None, lo_open=True)
-    max_tilt_deg: float = param(35.0, "roll/pitch reference cap [deg] (DESIGN.md)", 0.0, 89.0, lo_open=True)
+    max_tilt_deg: float = param(35.0, "roll/pitch reference cap, per axis or on the norm (tilt_limit) [deg] "
+                                "(DESIGN.md)", 0.0, 89.0, lo_open=True)
     n_steps: int = param(1200, "N_f: flight-control iterations per slot", 1, None)
     step_size: float = param(0.005, "h: flight-control / RK4 step [s]", 0.0, 0.1, lo_open=True)
     disturbance: bool = param(True, "draw the disturbances d_v, d_omega (False: exactly zero)")
@@ -147,6 +193,10 @@ class FlightParams:
     disturbance_std_omega: float = param(1e-4, "std of d_omega, constant within a slot [N m] (DESIGN.md)", 0.0, None)
 
     def __post_init__(self) -> None:
+        # A bad profile leaves its fields None; _validate then names the profile (checked first).
+        for name, value in FLIGHT_PROFILES.get(self.profile, {}).items() if isinstance(self.profile, str) else ():
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, value)
         _validate(self)
         if self.hover_throttle >= 1.0:
             raise ConfigError(f"FlightParams: hover throttle {self.hover_throttle:.3f} >= 1, the vehicle cannot "
@@ -166,6 +216,25 @@ class FlightParams:
     def horizon(self) -> float:
         """T_f = N_f h: finite execution horizon of one slot [s]."""
         return self.n_steps * self.step_size
+
+
+def with_flight_profile(params: FlightParams, profile: str) -> FlightParams:
+    """``params`` under ``profile``: each profile-governed field still at its current profile's value
+    takes the new profile's; a field set to something else (by the user) is kept."""
+    if profile not in FLIGHT_PROFILES:
+        raise ConfigError(f"flight profile {profile!r} is not one of {list(FLIGHT_PROFILES)}")
+    old = FLIGHT_PROFILES[params.profile]
+    changes = {name: value for name, value in FLIGHT_PROFILES[profile].items()
+               if getattr(params, name) == old[name]}
+    return dataclasses.replace(params, profile=profile, **changes)
+
+
+def apply_flight_profile(config: LereConfig, profile: str | None) -> LereConfig:
+    """``config`` with its scenario's flight parameters under ``profile`` (None: unchanged)."""
+    if profile is None:
+        return config
+    scenario = dataclasses.replace(config.scenario, flight=with_flight_profile(config.scenario.flight, profile))
+    return dataclasses.replace(config, scenario=scenario)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -407,7 +476,7 @@ def config_from_dict(cls: type, data: dict[str, Any], where: str = "") -> Any:
     """Build ``cls`` from a nested dict, rejecting unknown keys and coercing lists to tuples."""
     if not isinstance(data, dict):
         raise ConfigError(f"{where or cls.__name__} must be a table, got {type(data).__name__}")
-    hints = typing.get_type_hints(cls)
+    hints = _hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - names)
     if unknown:

@@ -2,20 +2,25 @@
 
 Every point of a curve is the mean PER = ||q_act - q_tgt|| / ||q_tgt - q_0|| over ``directions``
 random horizontal directions of the move (azimuth uniform in [0, 2 pi)), after one FM slot of
-T_f = N_f h from the configured FlightParams, with the disturbances off (DESIGN.md: exactly zero for
-this study) so that each curve shows the deterministic dynamics and controller only.
+T_f = N_f h from the configured FlightParams (its controller ``profile`` included), with the
+disturbances off (DESIGN.md: exactly zero for this study) so that each curve shows the deterministic
+dynamics and controller only. The summary also gives the closed-loop poles, damping and bandwidth of
+the profile (:mod:`lere.flight.analysis`), a 1 m step response and a 50 m move.
 
 The paper does not give the exact setup of Fig. 4; the choices here (documented in the summary):
 
 (a) from level hover, facing the target (no heading deviation): horizontal displacement
-    dxy in [0, 50] m and vertical displacement dz in {-15, -10, -5, 0, 5, 10, 15} m (point (0, 0) left out).
+    dxy in [0, 50] m and vertical displacement dz in {0, +-5, +-10, +-15, +-20, +-30} m (point (0, 0) left
+    out); beyond +-15 m the climb / descent caps limit the vertical move within the slot.
 (b) a 30 m horizontal move, initial velocity at theta_v = 90 deg from the desired direction (side
     randomised), speed ||v0|| in [0, 10] m/s; solid: heading along the move; dashed: heading
     deviation 90 deg (side randomised). The UAV starts level with rotors at hover speed.
 (c) the same move with ||v0|| = 5 m/s and theta_v in [0, 180] deg, without / with the 90 deg deviation.
 
 The summary says, for each trend the paper states, whether this model shows it (the fraction of
-the pairwise comparisons that go the paper's way); nothing is tuned to make a trend appear.
+the pairwise comparisons that go the paper's way), on the whole grid and on |dz| <= 15 m; "coupled
+> pure" is checked against pure horizontal and pure vertical moves separately. Nothing is tuned to
+make a trend appear.
 """
 
 from __future__ import annotations
@@ -33,7 +38,7 @@ import numpy as np
 from lere.config import FlightParams, config_to_dict
 from lere.io import atomic_write, atomic_write_json, atomic_write_text
 
-__all__ = ["run_flight_error_study", "PRESETS", "StudyPreset"]
+__all__ = ["run_flight_error_study", "PRESETS", "StudyPreset", "modes_line"]
 
 
 @dataclass(frozen=True)
@@ -51,7 +56,8 @@ class StudyPreset:
     heading_deviation_deg: float = 90.0
 
 
-_DZ = (-15.0, -10.0, -5.0, 0.0, 5.0, 10.0, 15.0)
+_DZ = (-30.0, -20.0, -15.0, -10.0, -5.0, 0.0, 5.0, 10.0, 15.0, 20.0, 30.0)
+_DZ_PAPER_RANGE = 15.0     # |dz| of the paper's Fig. 4a; the summary's trends_dz15 use only these rows
 PRESETS: dict[str, StudyPreset] = {
     "smoke": StudyPreset(directions=3, dxy=(0.0, 10.0, 30.0, 50.0), dz=(-10.0, 0.0, 10.0),
                          speeds=(0.0, 5.0, 10.0), theta_v_deg=(0.0, 90.0, 180.0)),
@@ -138,12 +144,8 @@ def _trends(a: list[dict], b: list[dict], c: list[dict], pr: StudyPreset) -> lis
     pa = {(r["dxy_m"], r["dz_m"]): r["per_mean"] for r in a}
     dxy_pos = [d for d in pr.dxy if d > 0]
     dz_nz = [z for z in pr.dz if z != 0]
-    coupled = []
-    for d in dxy_pos:
-        for z in dz_nz:
-            pure = [pa[k] for k in ((d, 0.0), (0.0, z)) if k in pa]
-            if pure:
-                coupled.append((pa[(d, z)], max(pure)))
+    coupled_h = [(pa[(d, z)], pa[(d, 0.0)]) for d in dxy_pos for z in dz_nz if (d, 0.0) in pa]
+    coupled_v = [(pa[(d, z)], pa[(0.0, z)]) for d in dxy_pos for z in dz_nz if (0.0, z) in pa]
     absdz = []
     mags = sorted({abs(z) for z in dz_nz} | ({0.0} if 0.0 in pr.dz else set()))
     for d in dxy_pos:
@@ -168,8 +170,10 @@ def _trends(a: list[dict], b: list[dict], c: list[dict], pr: StudyPreset) -> lis
         return [(dev[k], nodev[k]) for k in nodev if k in dev]
 
     specs = {
-        "coupled_gt_pure": ("coupled horizontal-vertical moves give larger PER than pure horizontal or pure "
-                            "vertical moves (Fig. 4a)", coupled),
+        "coupled_gt_pure_horizontal": ("coupled horizontal-vertical moves give larger PER than the pure "
+                                       "horizontal move of the same dxy (Fig. 4a)", coupled_h),
+        "coupled_gt_pure_vertical": ("coupled horizontal-vertical moves give larger PER than the pure vertical "
+                                     "move of the same dz (Fig. 4a)", coupled_v),
         "abs_dz_increases_per": ("PER increases with |dz| (Fig. 4a)", absdz),
         "descent_gt_ascent": ("descent gives larger PER than ascent in coupled motion (Fig. 4a)", descent),
         "per_rises_with_speed": ("PER increases with ||v0|| (Fig. 4b)", rising(b, "v0_mps")),
@@ -189,7 +193,7 @@ def _trends(a: list[dict], b: list[dict], c: list[dict], pr: StudyPreset) -> lis
 
 
 def _step_check(params: FlightParams) -> dict[str, float]:
-    """DESIGN.md's remark: a 50 m horizontal step from hover, one slot later."""
+    """A 50 m horizontal move from hover, one slot later (where the loop is cap-limited)."""
     from lere.flight import QuadState, execute_fm
 
     q0 = np.array([[0.0, 0.0, _ALTITUDE]])
@@ -267,13 +271,33 @@ def _summary_text(summary: dict[str, Any]) -> str:
     lines = [f"Flight-error study (Section IV, Fig. 4), preset {summary['preset']!r}, seed {summary['seed']}",
              f"{summary['directions']} random directions per point; one slot of {summary['horizon_s']:.2f} s; "
              "disturbances off.", "", "Trends the paper states, and what this model shows:"]
+    dz15 = {t["name"]: t for t in summary["trends_dz15"]}
     for t in summary["trends"]:
-        lines.append(f"- {t['statement']}: {t['verdict'].upper()} ({t['evidence']})")
+        lines.append(f"- {t['statement']}: {t['verdict'].upper()} ({t['evidence']}; "
+                     f"|dz| <= {_DZ_PAPER_RANGE:.0f} m: {dz15[t['name']]['verdict']})")
+    held = sum(t["holds"] for t in summary["trends"])
+    held15 = sum(t["holds"] for t in summary["trends_dz15"])
+    lines += [f"{held} of {len(summary['trends'])} trends shown on the whole grid, {held15} on |dz| <= "
+              f"{_DZ_PAPER_RANGE:.0f} m.", "", f"Closed loop about hover, profile {summary['profile']!r} "
+              "(linearised; small moves):"]
+    lines += [modes_line(m) for m in summary["loop_modes"].values()]
+    st = summary["step_1m"]
+    settle = "not within the run" if st["settling_time_s"] is None else f"{st['settling_time_s']:.2f} s"
     s = summary["step_50m"]
-    lines += ["", f"50 m horizontal step from hover after {s['horizon_s']:.1f} s: {s['position_error_m']:.2f} m "
-              f"from the target, still moving at {s['speed_mps']:.2f} m/s, pitch {s['pitch_deg']:.1f} deg "
-              "(DESIGN.md: stable but under-damped).", "", "Setup:", summary["setup"]]
+    lines += [f"1 m horizontal step from hover: overshoot {100 * st['overshoot']:.2f} %, within "
+              f"{100 * st['band']:.0f} % after {settle}, peak pitch {st['peak_pitch_deg']:.1f} deg.",
+              f"50 m horizontal move from hover after {s['horizon_s']:.1f} s: {s['position_error_m']:.2f} m "
+              f"from the target, still moving at {s['speed_mps']:.2f} m/s, pitch {s['pitch_deg']:.1f} deg.",
+              "", "Setup:", summary["setup"]]
     return "\n".join(lines) + "\n"
+
+
+def modes_line(m: dict[str, Any]) -> str:
+    """One channel of ``closed_loop_modes`` (its to_dict form) as text."""
+    poles = ", ".join(f"{re:.3f}" if abs(im) < 1e-9 else f"{re:.3f}{im:+.3f}j" for re, im in m["dominant_poles"]
+                      if im >= -1e-9)
+    return (f"- {m['channel']}: dominant poles {poles} 1/s; damping {m['damping']:.3f}, natural frequency "
+            f"{m['natural_frequency_rad_s']:.3f} rad/s, -3 dB bandwidth {m['bandwidth_rad_s']:.3f} rad/s")
 
 
 def run_flight_error_study(params: FlightParams, preset: str, out: Path, seed: int = 0,
@@ -281,6 +305,8 @@ def run_flight_error_study(params: FlightParams, preset: str, out: Path, seed: i
     """Run the Section IV study with ``preset`` ("smoke", "quick", "paper") and write CSV, PNG and
     summary files to ``out``; returns the JSON-able summary (also written as summary.json)."""
     from tqdm.auto import tqdm
+
+    from lere.flight.analysis import closed_loop_modes, step_response
 
     if not isinstance(params, FlightParams):
         raise ValueError(f"params must be a FlightParams, got {type(params).__name__}")
@@ -307,10 +333,15 @@ def run_flight_error_study(params: FlightParams, preset: str, out: Path, seed: i
     files += _plots(out, a, b, c, pr)
     setup = (__doc__ or "").split("The paper does not give the exact setup of Fig. 4; the choices here "
                                   "(documented in the summary):")[-1].split("The summary says")[0].strip()
+    pr15 = dataclasses.replace(pr, dz=tuple(z for z in pr.dz if abs(z) <= _DZ_PAPER_RANGE))
+    a15 = [r for r in a if abs(r["dz_m"]) <= _DZ_PAPER_RANGE]
     summary: dict[str, Any] = {
-        "preset": preset, "seed": seed, "directions": pr.directions, "horizon_s": params.horizon,
+        "preset": preset, "seed": seed, "profile": params.profile, "directions": pr.directions,
+        "horizon_s": params.horizon,
         "preset_grid": {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(pr).items()},
-        "setup": setup, "trends": _trends(a, b, c, pr), "step_50m": _step_check(params),
+        "setup": setup, "trends": _trends(a, b, c, pr), "trends_dz15": _trends(a15, b, c, pr15),
+        "loop_modes": {k: m.to_dict() for k, m in closed_loop_modes(params).items()},
+        "step_1m": step_response(params).to_dict(), "step_50m": _step_check(params),
         "panels": {"a": a, "b": b, "c": c}, "flight_params": config_to_dict(params),
     }
     files += ["summary.json", "summary.txt"]

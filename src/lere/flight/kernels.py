@@ -26,7 +26,8 @@ _MASS, _G, _L, _JX, _JY, _JZ, _JIN, _CT, _CM, _CW, _WB, _TM = range(12)
 _KPX, _KPY, _KPZ, _KVX, _KVY, _KVZ = range(12, 18)
 _KLE0, _KLE1, _KLE2, _KLAR0, _KLAR1, _KLAR2 = range(18, 24)
 _VXY, _VUP, _VDN, _TILT, _UFF = range(24, 29)
-N_PACKED = 29
+_RATE0, _RATE1, _RATE2, _TILT_NORM = range(29, 33)
+N_PACKED = 33
 
 
 def pack_params(p: FlightParams) -> np.ndarray:
@@ -36,6 +37,9 @@ def pack_params(p: FlightParams) -> np.ndarray:
         p.throttle_gain, p.speed_bias, p.motor_time_constant,
         *p.k_pos, *p.k_vel_xy, p.k_vel_z, *p.k_le, *p.k_lar,
         p.max_speed_xy, p.max_climb, p.max_descent, math.radians(p.max_tilt_deg), p.hover_throttle,
+        # Without rate_limit the limits are +inf, which the clip leaves exact (no branch in the loop).
+        *(np.radians(p.max_body_rate_deg) if p.rate_limit else (math.inf,) * 3),
+        1.0 if p.tilt_limit == "norm" else 0.0,
     ], dtype=np.float64)
 
 
@@ -115,13 +119,25 @@ def fm_kernel(x, rotor, q_tgt, psi_tgt, d_v, d_w, p, n_steps, h, record, traj, s
             cps = math.cos(psi)
             sps = math.sin(psi)
             tilt = p[_TILT]
-            phi_d = min(max(-(-sps * ex + cps * ey), -tilt), tilt)
-            th_d = min(max(cps * ex + sps * ey, -tilt), tilt)
+            phi_d = sps * ex - cps * ey
+            th_d = cps * ex + sps * ey
+            if p[_TILT_NORM] > 0.5:
+                nt = math.sqrt(phi_d * phi_d + th_d * th_d)
+                if nt > tilt:
+                    s = tilt / nt
+                    phi_d *= s
+                    th_d *= s
+            else:
+                phi_d = min(max(phi_d, -tilt), tilt)
+                th_d = min(max(th_d, -tilt), tilt)
             u_th = p[_UFF] + p[_KVZ] * ez
-            # --- Eq. (att_rate_ctrl) ---
-            cx = p[_KLAR0] * (p[_KLE0] * (phi_d - phi) - wx)
-            cy = p[_KLAR1] * (p[_KLE1] * (th_d - th) - wy)
-            cz = p[_KLAR2] * (p[_KLE2] * _wrap(tpsi - psi) - wz)
+            # --- Eq. (att_rate_ctrl), the body-rate command clipped to the rate limits ---
+            wdx = min(max(p[_KLE0] * (phi_d - phi), -p[_RATE0]), p[_RATE0])
+            wdy = min(max(p[_KLE1] * (th_d - th), -p[_RATE1]), p[_RATE1])
+            wdz = min(max(p[_KLE2] * _wrap(tpsi - psi), -p[_RATE2]), p[_RATE2])
+            cx = p[_KLAR0] * (wdx - wx)
+            cy = p[_KLAR1] * (wdy - wy)
+            cz = p[_KLAR2] * (wdz - wz)
             # --- Eq. (allocation): u = clip(u_th 1 + M_mix c, 0, 1) ---
             u1 = min(max(u_th - cx - cz, 0.0), 1.0)
             u2 = min(max(u_th + cx - cz, 0.0), 1.0)

@@ -44,11 +44,20 @@ def controller(x: np.ndarray, q_tgt: np.ndarray, psi_tgt: np.ndarray, p: FlightP
     e_xb = c * ex + s * ey
     e_yb = -s * ex + c * ey
     tilt = math.radians(p.max_tilt_deg)
-    phi_d = np.clip(-e_yb, -tilt, tilt)
-    theta_d = np.clip(e_xb, -tilt, tilt)
+    if p.tilt_limit == "norm":
+        # PX4-like: the tilt pair keeps its direction and is shortened to the cap.
+        norm = np.hypot(e_yb, e_xb)
+        shrink = np.where(norm > tilt, tilt / np.maximum(norm, 1e-300), 1.0)
+        phi_d, theta_d = -e_yb * shrink, e_xb * shrink
+    else:
+        phi_d = np.clip(-e_yb, -tilt, tilt)
+        theta_d = np.clip(e_xb, -tilt, tilt)
     u_th = p.hover_throttle + p.k_vel_z * e_v[:, 2]
     e_att = np.stack([phi_d - x[:, 6], theta_d - x[:, 7], wrap_angle(psi_tgt - x[:, 8])], axis=1)
     omega_d = np.asarray(p.k_le) * e_att                               # Eq. (att_rate_ctrl)
+    if p.rate_limit:
+        rate_max = np.radians(p.max_body_rate_deg)
+        omega_d = np.clip(omega_d, -rate_max, rate_max)
     c_w = np.asarray(p.k_lar) * (omega_d - x[:, 9:12])
     return np.clip(u_th[:, None] + c_w @ M_MIX.T, 0.0, 1.0)           # Eq. (allocation)
 
