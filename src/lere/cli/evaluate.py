@@ -21,6 +21,7 @@ import json
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from lere.cli import add_common_arguments
+    from lere.config import FLIGHT_PROFILES
 
     parser.add_argument("run", nargs="?", default=None, metavar="RUN", help="a run directory written by lere train")
     parser.add_argument("--policy", default=None, help="a baseline instead of a run: kmeans-ppa, random or hover")
@@ -33,11 +34,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="N antennas per UAV (a run: must equal its trained N; a baseline: any N)")
     parser.add_argument("--realizations", type=int, default=None,
                         help="Monte Carlo realizations per slot (default scenario.radio.eval_realizations)")
+    parser.add_argument("--flight-profile", choices=tuple(FLIGHT_PROFILES), default=None,
+                        help="flight-controller profile of a baseline's test (default: the config's, else paper; "
+                             "a run keeps the profile it was trained with)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
-    from lere.config import load_config
+    from lere.config import apply_flight_profile, load_config
     from lere.marl.assess import assess
 
     if (args.run is None) == (args.policy is None):
@@ -46,9 +50,9 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
     if args.test_seed < 0:
         raise ValueError(f"--test-seed must be >= 0, got {args.test_seed}")
-    if args.run is not None and args.config is not None:
-        raise ValueError("--config: a run is evaluated with its own stored config.toml")
-    config = load_config(args.config) if args.policy is not None else None
+    if args.run is not None and (args.config is not None or args.flight_profile is not None):
+        raise ValueError("--config / --flight-profile: a run is evaluated with its own stored config.toml")
+    config = apply_flight_profile(load_config(args.config), args.flight_profile) if args.policy is not None else None
     motions = (args.motion,) if args.motion else ("fm", "im")
     summary = assess(run_dir=args.run, policy=args.policy, config=config, motions=motions, episodes=args.episodes,
                      test_seed=args.test_seed, policy_seed=args.seed, antennas=args.antennas,

@@ -25,9 +25,11 @@ import sys
 from pathlib import Path
 
 from lere.cli import add_common_arguments
+from lere.config import FLIGHT_PROFILES
 
 _OVERRIDES = ("method", "designer", "base_url", "model", "preset", "backend", "address", "workers", "iterations",
-              "candidates", "train_episodes", "motion", "relabel", "no_macro", "no_micro", "no_logic", "no_context", "config")
+              "candidates", "train_episodes", "motion", "relabel", "no_macro", "no_micro", "no_logic", "no_context", "config",
+              "flight_profile")
 
 
 def _pct(x: float | None) -> str:
@@ -50,6 +52,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--candidates", type=int, default=None, help="reward candidates per round")
     parser.add_argument("--train-episodes", type=int, default=None, help="MADDPG episodes per candidate")
     parser.add_argument("--motion", choices=("fm", "im"), default=None, help="execution model (default fm)")
+    parser.add_argument("--flight-profile", choices=tuple(FLIGHT_PROFILES), default=None,
+                        help="flight-controller profile (default: the config's, else paper)")
     for kind in ("macro", "micro", "logic", "context"):
         parser.add_argument(f"--no-{kind}", action="store_true", help=f"ablation: disable {kind} "
                             + ("(history context across rounds)" if kind == "context" else "feedback"))
@@ -60,10 +64,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _config(args: argparse.Namespace):
-    from lere.config import load_config
+    from lere.config import apply_flight_profile, load_config
     from lere.evolution.presets import apply_evolve_preset
 
-    config = load_config(args.config)
+    config = apply_flight_profile(load_config(args.config), args.flight_profile)
     if args.preset is not None:
         config = apply_evolve_preset(config, args.preset)
     evo = config.evolution

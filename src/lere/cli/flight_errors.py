@@ -6,6 +6,7 @@ states, whether this flight model shows it) to --out. Flight parameters come fro
 
     lere flight-errors --preset quick --out flight-errors-quick      # < 1 min
     lere flight-errors --preset paper --config my.toml --out fe-paper --seed 3
+    lere flight-errors --flight-profile px4 --out fe-px4             # PX4-like attitude loop
 """
 
 from __future__ import annotations
@@ -13,23 +14,26 @@ from __future__ import annotations
 import argparse
 
 from lere.cli import add_common_arguments
+from lere.config import FLIGHT_PROFILES
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser)
     parser.add_argument("--preset", default="quick", choices=("smoke", "quick", "paper"),
                         help="study size: smoke (seconds, CI), quick (< 1 min), paper (many directions per point)")
+    parser.add_argument("--flight-profile", choices=tuple(FLIGHT_PROFILES), default=None,
+                        help="flight-controller profile (default: the config's, else paper)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from lere.config import load_config
+    from lere.config import apply_flight_profile, load_config
     from lere.experiments.flight_errors import run_flight_error_study
 
     out = Path(args.out or f"flight-errors-{args.preset}")
-    params = load_config(args.config).scenario.flight
+    params = apply_flight_profile(load_config(args.config), args.flight_profile).scenario.flight
     run_flight_error_study(params, args.preset, out, seed=args.seed, progress=not args.no_progress)
     print((out / "summary.txt").read_text(encoding="utf-8"), end="")
     print(f"files: {out}")

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 
 from lere.cli import add_common_arguments
+from lere.config import FLIGHT_PROFILES
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -22,6 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--only", nargs="+", metavar="EXPERIMENT", default=None,
                         help="run only these experiments (flight_errors, convergence, antennas, cross_eval, "
                              "trajectories, ablation, efficiency, transfer, oracle)")
+    parser.add_argument("--flight-profile", choices=tuple(FLIGHT_PROFILES), default=None,
+                        help="flight-controller profile of the learning experiments (default: the config's, else "
+                             "paper); the flight-error study always reports both")
     parser.add_argument("--force", action="store_true", help="start anew in an --out that holds another run")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
@@ -29,11 +33,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from lere.config import load_config
+    from lere.config import apply_flight_profile, load_config
     from lere.experiments import reproduce
 
     out = Path(args.out or f"reproduce-{args.preset}")
-    reproduce(preset=args.preset, out=out, only=args.only, config=load_config(args.config), seed=args.seed,
+    config = apply_flight_profile(load_config(args.config), args.flight_profile)
+    reproduce(preset=args.preset, out=out, only=args.only, config=config, seed=args.seed,
               progress=not args.no_progress, force=args.force)
     print(f"report: {out / 'report.md'} and {out / 'report.html'}")
     return 0

@@ -22,6 +22,7 @@ import json
 from pathlib import Path
 
 from lere.cli import add_common_arguments
+from lere.config import FLIGHT_PROFILES
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -36,6 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="budget preset applied on top of --config")
     parser.add_argument("--resume", metavar="RUN", default=None,
                         help="continue the run in RUN from its last checkpoint (uses its stored config)")
+    parser.add_argument("--flight-profile", choices=tuple(FLIGHT_PROFILES), default=None,
+                        help="flight-controller profile (default: the config's, else paper)")
     parser.add_argument("--force", action="store_true", help="replace an existing run in --out")
     parser.add_argument("--device", default="cpu", help="torch device: cpu or cuda (default cpu)")
     parser.add_argument("--threads", type=int, default=1,
@@ -44,15 +47,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lere.config import load_config
+    from lere.config import apply_flight_profile, load_config
     from lere.marl import apply_preset, train
 
     if args.episodes is not None and args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
     if args.resume is not None:
-        if args.config or args.preset or args.reward or args.reward_file or args.force:
+        if args.config or args.preset or args.reward or args.reward_file or args.force or args.flight_profile:
             raise ValueError("--resume RUN continues the stored run: do not combine it with --config, --preset, "
-                             "--reward, --reward-file or --force")
+                             "--reward, --reward-file, --flight-profile or --force")
         run_dir = Path(args.resume)
         meta_path = run_dir / "run.json"
         if not meta_path.is_file():
@@ -66,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         if args.out is None:
             raise ValueError("--out DIR is required (the run directory to write)")
-        config = load_config(args.config)
+        config = apply_flight_profile(load_config(args.config), args.flight_profile)
         episodes = args.episodes
         if args.preset is not None:
             config, preset_episodes = apply_preset(config, args.preset)
