@@ -28,15 +28,37 @@ def test_writes_every_file_and_a_json_summary(smoke):
     for name in summary["files"]:
         assert (out / name).stat().st_size > 0
     assert json.loads((out / "summary.json").read_text()) == json.loads(json.dumps(summary))
-    assert {t["name"] for t in summary["trends"]} == {"coupled_gt_pure", "abs_dz_increases_per", "descent_gt_ascent",
-                                      "per_rises_with_speed", "per_rises_with_theta_v",
-                                      "heading_deviation_increases_per"}
-    for trend in summary["trends"]:
+    names = {"coupled_gt_pure_horizontal", "coupled_gt_pure_vertical", "abs_dz_increases_per", "descent_gt_ascent",
+             "per_rises_with_speed", "per_rises_with_theta_v", "heading_deviation_increases_per"}
+    assert {t["name"] for t in summary["trends"]} == {t["name"] for t in summary["trends_dz15"]} == names
+    for trend in summary["trends"] + summary["trends_dz15"]:
         assert trend["verdict"] in {"shown", "partly shown", "not shown"}
         assert trend["holds"] == (trend["verdict"] == "shown") and trend["statement"] and trend["evidence"]
         assert 0.0 <= trend["fraction_agreeing"] <= 1.0
     text = (out / "summary.txt").read_text()
-    assert "50 m horizontal step" in text and "coupled" in text
+    assert "50 m horizontal move" in text and "1 m horizontal step" in text and "coupled" in text
+    assert summary["profile"] == "paper" and set(summary["loop_modes"]) == {"horizontal", "vertical", "heading"}
+    assert f"damping {summary['loop_modes']['horizontal']['damping']:.3f}" in text
+
+
+def test_the_default_grids_reach_the_cap_limited_regime():
+    # +-30 m takes 15 s at the 2 m/s descent cap: far beyond one 6 s slot
+    for name in ("quick", "paper"):
+        assert min(PRESETS[name].dz) == -30.0 and max(PRESETS[name].dz) == 30.0
+
+
+def test_coupled_vs_pure_comparisons_are_counted_separately(smoke):
+    # smoke grid: dxy {10, 30, 50} x dz {-10, 10}: each coupled point is compared once with its pure
+    # horizontal (dxy, 0) and once with its pure vertical (0, dz) move
+    _, summary = smoke
+    by_name = {t["name"]: t for t in summary["trends"]}
+    pa = {(r["dxy_m"], r["dz_m"]): r["per_mean"] for r in summary["panels"]["a"]}
+    coupled = [(d, z) for d in (10.0, 30.0, 50.0) for z in (-10.0, 10.0)]
+    assert by_name["coupled_gt_pure_horizontal"]["comparisons"] == by_name["coupled_gt_pure_vertical"]["comparisons"] == 6
+    horizontal = np.mean([pa[(d, z)] > pa[(d, 0.0)] for d, z in coupled])
+    vertical = np.mean([pa[(d, z)] > pa[(0.0, z)] for d, z in coupled])
+    assert by_name["coupled_gt_pure_horizontal"]["fraction_agreeing"] == pytest.approx(horizontal)
+    assert by_name["coupled_gt_pure_vertical"]["fraction_agreeing"] == pytest.approx(vertical)
 
 
 def test_csv_rows_match_the_grid(smoke):
@@ -86,4 +108,11 @@ def test_cli_runs_in_process(tmp_path, capsys):
                  "--no-progress", "--seed", "2"]) == 0
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert summary["flight_params"]["mass"] == 1.4 and summary["seed"] == 2
+    assert summary["flight_params"]["profile"] == "paper"
     assert "Trends the paper states" in capsys.readouterr().out
+    assert main(["flight-errors", "--preset", "smoke", "--out", str(tmp_path / "p"), "--config", str(cfg),
+                 "--no-progress", "--flight-profile", "px4"]) == 0
+    px4 = json.loads((tmp_path / "p" / "summary.json").read_text())
+    assert px4["profile"] == "px4" and px4["flight_params"]["k_le"] == [6.5, 6.5, 2.8]
+    assert px4["flight_params"]["mass"] == 1.4
+    assert px4["step_1m"]["overshoot"] < 0.01 < summary["step_1m"]["overshoot"]

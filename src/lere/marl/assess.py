@@ -76,7 +76,8 @@ def assess(run_dir: str | Path | None = None, policy: str | None = None, config:
         plot_trajectories(record.arrays, out / f"trajectory_{motion}_N{n}.png",
                           title=f"{pol.name}, {motion.upper()} execution, seed {test_seed}: "
                                 f"S_ep = {record.meta['S_ep']:.2f} bit/s/Hz")
-    summary: dict[str, Any] = {**info, "n_antennas": n, "test_seeds": list(results[motions[0]].seeds),
+    summary: dict[str, Any] = {**info, "n_antennas": n, "flight_profile": scenario.flight.profile,
+                               "test_seeds": list(results[motions[0]].seeds),
                                "results": {m: r.summary() for m, r in results.items()}}
     if run_dir is not None:
         summary["matched"] = info["trained_motion"] if info["trained_motion"] in results else None
