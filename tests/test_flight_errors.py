@@ -54,7 +54,8 @@ def test_coupled_vs_pure_comparisons_are_counted_separately(smoke):
     by_name = {t["name"]: t for t in summary["trends"]}
     pa = {(r["dxy_m"], r["dz_m"]): r["per_mean"] for r in summary["panels"]["a"]}
     coupled = [(d, z) for d in (10.0, 30.0, 50.0) for z in (-10.0, 10.0)]
-    assert by_name["coupled_gt_pure_horizontal"]["comparisons"] == by_name["coupled_gt_pure_vertical"]["comparisons"] == 6
+    for name in ("coupled_gt_pure_horizontal", "coupled_gt_pure_vertical"):
+        assert by_name[name]["comparisons"] == 6
     horizontal = np.mean([pa[(d, z)] > pa[(d, 0.0)] for d, z in coupled])
     vertical = np.mean([pa[(d, z)] > pa[(0.0, z)] for d, z in coupled])
     assert by_name["coupled_gt_pure_horizontal"]["fraction_agreeing"] == pytest.approx(horizontal)

@@ -28,8 +28,8 @@ from lere.cli import add_common_arguments
 from lere.config import FLIGHT_PROFILES
 
 _OVERRIDES = ("method", "designer", "base_url", "model", "preset", "backend", "address", "workers", "iterations",
-              "candidates", "train_episodes", "motion", "relabel", "no_macro", "no_micro", "no_logic", "no_context", "config",
-              "flight_profile")
+              "candidates", "train_episodes", "motion", "relabel", "no_macro", "no_micro", "no_logic", "no_context", "config")
+_OVERRIDES += ("flight_profile",)
 
 
 def _pct(x: float | None) -> str:
