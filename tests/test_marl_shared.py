@@ -230,3 +230,40 @@ def test_learner_factory_and_configs():
         MaddpgConfig(prior_altitude=1.5)
     with pytest.raises(ConfigError, match="noise"):
         MaddpgConfig(noise="pink")
+
+
+@pytest.mark.parametrize("learner", ["paper", "shared"])
+def test_each_learner_trains_resumes_exactly_and_reloads_as_itself(tmp_path, learner):
+    from lere.config import config_from_dict, config_to_dict
+    from lere.marl import load_run, train
+
+    cfg, _ = apply_preset(LereConfig(), "smoke")
+    if learner == "paper":
+        data = config_to_dict(cfg)
+        data["maddpg"].update({**PAPER_MADDPG, "warmup_steps": 10, "batch_size": 16, "buffer_size": 2_000})
+        cfg = config_from_dict(LereConfig, data)
+    whole = train(cfg, "lere_opt", motion="fm", episodes=4, seed=2, out=tmp_path / "whole", progress=False)
+    train(cfg, "lere_opt", motion="fm", episodes=2, seed=2, out=tmp_path / "part", progress=False)
+    resumed = train(None, None, motion="fm", episodes=4, seed=2, out=tmp_path / "part", resume=True, progress=False)
+    assert [h["return"] for h in resumed.history] == [h["return"] for h in whole.history]
+    assert whole.history[-1]["updates"] > 0
+    _, agent, meta = load_run(tmp_path / "whole")
+    assert isinstance(agent, MADDPG if learner == "paper" else SharedMADDPG)
+    obs = UavCellFreeEnv(cfg.scenario).reset_arrays(seed=0)
+    np.testing.assert_array_equal(agent.act(obs), whole.agent.act(obs))
+
+
+def test_paired_difference_and_comparison_table():
+    from lere.experiments.compare import markdown, paired_difference
+
+    d = paired_difference([3.0, 4.0, 5.0], [2.0, 2.5, 4.0])
+    assert d["mean"] == pytest.approx(1.1666666, rel=1e-6) and d["pairs"] == 3
+    lo, hi = d["ci95"]
+    assert lo < d["mean"] < hi
+    with pytest.raises(ValueError, match="paired"):
+        paired_difference([1.0, 2.0], [1.0])
+    table = markdown({"motion": "fm", "reference": "kmeans-ppa", "rows": [
+        {"policy": "kmeans-ppa", "training_seeds": 0, "S_ep": 5.0, "S_ep_ci95": [4.5, 5.5], "PER_ep": 0.1,
+         "stacked_fraction": 0.0, "closest_pair_median": 300.0, "per_seed_S_ep": None,
+         "diff_vs_kmeans-ppa": {"mean": 0.0, "ci95": [0.0, 0.0]}}]})
+    assert "| kmeans-ppa | 0 | 5.00 [4.50, 5.50]" in table and "+0.00 [0.00, 0.00]" in table
