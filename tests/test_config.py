@@ -33,7 +33,7 @@ def test_defaults_match_paper_table():
 
 def test_derived_quantities_closed_form():
     f = FlightParams()
-    # u_ff = (sqrt(m g / (4 C_T)) - w_b) / C_w  (DESIGN.md: about 0.549)
+    # u_ff = (sqrt(m g / (4 C_T)) - w_b) / C_w  (docs/design.md: about 0.549)
     assert f.hover_throttle == pytest.approx((math.sqrt(1.5 * 9.8 / 5e-5) - 166.0) / 685.0)
     assert f.hover_throttle == pytest.approx(0.549, abs=1e-3)
     assert f.horizon == pytest.approx(6.0)

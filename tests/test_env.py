@@ -270,7 +270,7 @@ def test_reset_options_fix_the_layout():
     np.testing.assert_array_equal(env.ue_positions[:, :2], ue)
     np.testing.assert_array_equal(env.uav_positions, q0)
     np.testing.assert_array_equal(env.flight_state.velocity, v0)
-    # the fixed layout is the sanity anchor of DESIGN.md: rho = 1/K gives average SE near 2.45
+    # the fixed layout is the sanity anchor of docs/design.md: rho = 1/K gives average SE near 2.45
     env_im = UavCellFreeEnv(dataclasses.replace(cfg, radio=RadioParams(realizations=400)), "im", MeanSeReward())
     env_im.reset_arrays(seed=1, options={"ue_positions": ue, "uav_positions": q0})
     from lere.env.actions import power_to_action

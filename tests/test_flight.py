@@ -235,7 +235,7 @@ def test_closed_loop_settles_on_a_1m_step(step):
 
 
 def test_50m_step_leaves_the_uav_near_but_still_moving():
-    # DESIGN.md: the loop is stable but under-damped; after one 6 s slot the UAV is close, not settled.
+    # docs/design.md: the loop is stable but under-damped; after one 6 s slot the UAV is close, not settled.
     q0 = np.array([[100.0, 100.0, 100.0]])
     final, _ = execute_fm(QuadState.hover(q0, P), q0 + [50.0, 0.0, 0.0], P)
     err = np.linalg.norm(final.position - (q0 + [50.0, 0.0, 0.0]))

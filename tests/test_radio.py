@@ -316,7 +316,7 @@ def test_monte_carlo_convergence_and_design_anchor():
     coarse = downlink_se(channel_statistics(ANCHOR_UAV, anchor_ues(), params, 1000, np.random.default_rng(1)), rho)
     fine = downlink_se(channel_statistics(ANCHOR_UAV, anchor_ues(), params, 20000, np.random.default_rng(2)), rho)
     assert abs(coarse.mean() - fine.mean()) < 0.03
-    assert fine.mean() == pytest.approx(2.45, abs=0.03)  # DESIGN.md sanity anchor
+    assert fine.mean() == pytest.approx(2.45, abs=0.03)  # docs/design.md sanity anchor
 
 
 def test_degenerate_geometry_is_finite():

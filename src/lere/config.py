@@ -398,16 +398,18 @@ class MaddpgConfig:
                        choices=("lloyd-ppa", "none"))
     prior_altitude: float = param(0.25, "(shared) the Lloyd prior's altitude as a fraction of Q's altitude range "
                                   "(0 = z_min, 1 = z_max)", 0.0, 1.0)
-    anchor_weight: float = param(1.0, "(shared) weight of the L2 anchor on the actor's residual (pre-tanh) "
+    anchor_weight: float = param(0.02, "(shared) weight of the L2 anchor on the actor's residual (pre-tanh) "
                                  "against the Q term normalised by its mean magnitude (TD3+BC); it never "
-                                 "decays, so the critic's gradient cannot walk the policy far off the prior", 0.0, None)
+                                 "decays, so the critic's gradient cannot walk the policy far off the prior "
+                                 "(1.0 keeps the policy at the prior, 0.005 lets it drift below it)", 0.0, None)
     grad_clip: float = param(1.0, "gradient-norm clip for actor and critic", 0.0, None, lo_open=True)
     actor_preact_reg: float = param(1e-3, "L2 weight on the actor's pre-tanh output in the actor loss (the "
                                     "original MADDPG code's regulariser; keeps tanh out of saturation)", 0.0, None)
-    eval_every: int = param(10, "episodes between periodic evaluations", 1, None)
-    eval_episodes: int = param(3, "episodes per periodic evaluation (fixed test seeds)", 1, None)
+    eval_every: int = param(25, "episodes between periodic evaluations", 1, None)
+    eval_episodes: int = param(5, "episodes per periodic evaluation (fixed test seeds)", 1, None)
     checkpoint_every: int = param(10, "episodes between checkpoints", 1, None)
-    episodes: int = param(500, "training episodes of a run when the caller gives none", 1, None)
+    episodes: int = param(1000, "training episodes of a run when the caller gives none (the default learner: "
+                          "about 25 min on one core)", 1, None)
     eval_seed: int = param(10_000, "first fixed test seed of the periodic evaluations (seeds s, s+1, ...)", 0, None)
     save_buffer: bool = param(True, "keep the replay buffer in checkpoints (a resumed run then equals an "
                               "uninterrupted one; without it the buffer refills from empty)")

@@ -1,4 +1,4 @@
-"""The action mapping of DESIGN.md "Environment": a_m in [-1, 1]^(3+K) -> (q_tgt_m, rho_m).
+"""The action mapping of docs/design.md "Environment": a_m in [-1, 1]^(3+K) -> (q_tgt_m, rho_m).
 
 Position part (first 3 entries): a displacement from the current realized position,
 ``q_tgt = clip(q_act + a_q * dq_max, Q)``. Power part (last K entries), in the agent's UE order

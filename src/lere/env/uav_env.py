@@ -12,7 +12,7 @@ disturbances, radio Monte Carlo), so IM and FM runs with the same seed see the s
 initial states and common radio random numbers. ``reset(seed=None)`` continues with the next
 episode of the current sequence (a fresh OS-entropy sequence on the very first reset).
 
-Initial state (DESIGN.md "Environment"): positions uniform in Q, redrawn by rejection until all
+Initial state (docs/design.md "Environment"): positions uniform in Q, redrawn by rejection until all
 pairs are at least d_min apart; horizontal velocity in a uniform random direction with speed
 U(0, max_initial_speed) (a horizontal transit: vertical speeds above the climb/descent caps would
 be unphysical); level attitude with uniform random yaw, zero body rates; rotors at hover speed.

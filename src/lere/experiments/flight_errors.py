@@ -3,7 +3,7 @@
 Every point of a curve is the mean PER = ||q_act - q_tgt|| / ||q_tgt - q_0|| over ``directions``
 random horizontal directions of the move (azimuth uniform in [0, 2 pi)), after one FM slot of
 T_f = N_f h from the configured FlightParams (its controller ``profile`` included), with the
-disturbances off (DESIGN.md: exactly zero for this study) so that each curve shows the deterministic
+disturbances off (docs/design.md: exactly zero for this study) so that each curve shows the deterministic
 dynamics and controller only. The summary also gives the closed-loop poles, damping and bandwidth of
 the profile (:mod:`lere.flight.analysis`), a 1 m step response and a 50 m move.
 

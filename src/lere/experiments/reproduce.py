@@ -56,7 +56,7 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str)
                      "S_ep values are not comparable with the paper's; trends are indicative at best.")
     lines.append("The paper does not state the airframe mass, arm length, motor time constant, mixer, speed/tilt "
                  "limits, disturbance levels, noise power, ASD or the Human/EUREKA reward weights; we use the "
-                 "documented defaults of DESIGN.md and lere.rewards, so our absolute numbers differ for that "
+                 "documented defaults of docs/design.md and lere.rewards, so our absolute numbers differ for that "
                  "reason too.")
     if designer == "offline":
         lines.append("Reward evolution used the offline designer (deterministic rule-based edits of reward "

@@ -57,7 +57,7 @@ def _check_common(state: QuadState, q_tgt: object, params: FlightParams, bounds:
 
 
 def _disturbances(b: int, params: FlightParams, rng: object) -> tuple[np.ndarray, np.ndarray]:
-    """d_v (B, 3) [m/s^2], d_omega (B, 3) [N m]: Gaussian, constant within the slot (DESIGN.md)."""
+    """d_v (B, 3) [m/s^2], d_omega (B, 3) [N m]: Gaussian, constant within the slot (docs/design.md)."""
     if not params.disturbance:
         if rng is not None and not isinstance(rng, np.random.Generator):
             raise ValueError(f"rng must be a numpy Generator or None, got {type(rng).__name__}")

@@ -1,7 +1,7 @@
 """Compiled FM kernel: Algorithm 1 for a batch of UAVs, all N_f steps in one call.
 
-Array code only (STYLE.md 3): the parameters arrive packed in a float64 vector (``pack_params``),
-outputs are caller-allocated, nothing is allocated inside the loops. The readable numpy form of every
+Array code only (docs/design.md "Conventions"): the parameters arrive packed in a float64 vector
+(``pack_params``), outputs are caller-allocated, nothing is allocated inside the loops. The readable numpy form of every
 line is :mod:`lere.flight.reference`; tests check that the two agree.
 """
 
@@ -102,7 +102,7 @@ def fm_kernel(x, rotor, q_tgt, psi_tgt, d_v, d_w, p, n_steps, h, record, traj, s
         dvx, dvy, dvz = d_v[b, 0], d_v[b, 1], d_v[b, 2]
         dwx, dwy, dwz = d_w[b, 0], d_w[b, 1], d_w[b, 2]
         for r in range(n_steps):
-            # --- Eq. (pos_vel_error) with the speed caps of DESIGN.md ---
+            # --- Eq. (pos_vel_error) with the speed caps of docs/design.md ---
             cvx = p[_KPX] * (tgx - qx)
             cvy = p[_KPY] * (tgy - qy)
             cvz = p[_KPZ] * (tgz - qz)

@@ -18,7 +18,8 @@ __all__ = [
 ]
 
 # Eq. (allocation): plus configuration, rows = motors 1..4, columns = roll, pitch, yaw corrections
-# (DESIGN.md); the signs match Eq. (rotor_mixing): tau_x ~ T2 - T1, tau_y ~ T4 - T3, tau_z ~ W3 + W4 - W1 - W2.
+# (docs/design.md); the signs match Eq. (rotor_mixing): tau_x ~ T2 - T1, tau_y ~ T4 - T3,
+# tau_z ~ W3 + W4 - W1 - W2.
 M_MIX = np.array([[-1.0, 0.0, -1.0], [1.0, 0.0, -1.0], [0.0, -1.0, 1.0], [0.0, 1.0, 1.0]])
 
 
@@ -31,7 +32,7 @@ def controller(x: np.ndarray, q_tgt: np.ndarray, psi_tgt: np.ndarray, p: FlightP
     """Cascaded controller, Eqs. (pos_vel_error), (att_rate_ctrl), (allocation): motor commands u (B, 4)."""
     e_q = q_tgt - x[:, 0:3]                                            # Eq. (pos_vel_error)
     v_cmd = np.asarray(p.k_pos) * e_q
-    # Speed caps (DESIGN.md, PX4-like): horizontal norm, then climb / descent separately.
+    # Speed caps (docs/design.md, PX4-like): horizontal norm, then climb / descent separately.
     norm_xy = np.hypot(v_cmd[:, 0], v_cmd[:, 1])
     scale = np.where(norm_xy > p.max_speed_xy, p.max_speed_xy / np.maximum(norm_xy, 1e-300), 1.0)
     v_cmd[:, 0:2] *= scale[:, None]

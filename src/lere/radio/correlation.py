@@ -1,6 +1,6 @@
-"""Steering vectors and the local-scattering spatial correlation (Section II-A, DESIGN.md).
+"""Steering vectors and the local-scattering spatial correlation (Section II-A, docs/design.md).
 
-Convention (DESIGN.md): ``a_n(phi) = exp(j 2 pi (d_a/lambda) n sin(phi))``, n = 0..N-1, and
+Convention (docs/design.md): ``a_n(phi) = exp(j 2 pi (d_a/lambda) n sin(phi))``, n = 0..N-1, and
 ``[R]_{l,n} = E[exp(j 2 pi (d_a/lambda) (l - n) sin(phi + delta))]`` with delta ~ N(0, ASD^2), so that
 R -> a(phi) a(phi)^H as the ASD -> 0 (same orientation as the LoS term).
 """

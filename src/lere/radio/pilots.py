@@ -1,4 +1,4 @@
-"""Pilot assignment (Bjornson & Sanguinetti 2020, Alg. 1; DESIGN.md)."""
+"""Pilot assignment (Bjornson & Sanguinetti 2020, Alg. 1; docs/design.md)."""
 
 from __future__ import annotations
 

@@ -5,7 +5,7 @@
 >>> r.evaluate(synthetic_records(1)[0]).total.shape
 (4,)
 
-A reward is code text (DESIGN.md "Reward code interface"): a literal ``WEIGHTS`` and
+A reward is code text (docs/design.md "Reward code interface"): a literal ``WEIGHTS`` and
 ``global_terms(ctx)`` / ``local_terms(ctx)``; see :mod:`lere.rewards.components` for the terms and the
 shaping constants, :mod:`lere.rewards.screening` for the screening rules.
 """
