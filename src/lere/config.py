@@ -35,6 +35,7 @@ __all__ = [
     "PAPER_MADDPG",
     "EvolutionConfig",
     "LereConfig",
+    "apply_ue_layout",
     "load_config",
     "save_config",
     "config_from_dict",
@@ -236,6 +237,16 @@ def apply_flight_profile(config: LereConfig, profile: str | None) -> LereConfig:
         return config
     scenario = dataclasses.replace(config.scenario, flight=with_flight_profile(config.scenario.flight, profile))
     return dataclasses.replace(config, scenario=scenario)
+
+
+def apply_ue_layout(config: LereConfig, ue_layout: str | None, layout_seed: int | None = None) -> LereConfig:
+    """``config`` with its scenario's user layout (``"episode"`` or ``"fixed"``) and layout seed; None keeps each."""
+    changes: dict[str, Any] = {}
+    if ue_layout is not None:
+        changes["ue_layout"] = ue_layout
+    if layout_seed is not None:
+        changes["layout_seed"] = layout_seed
+    return dataclasses.replace(config, scenario=dataclasses.replace(config.scenario, **changes)) if changes else config
 
 
 # ----------------------------------------------------------------------------------------------

@@ -47,9 +47,17 @@ def _table(outputs: dict[str, ExperimentOutput], key: str, name: str):
     return next((t for t in exp.tables if t.name == name), None)
 
 
-def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str) -> list[str]:
+def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str, learner: str = "shared") -> list[str]:
     """Plain statements of where our results agree with the paper's claims and where they do not."""
     lines = []
+    if learner == "paper":
+        lines.append("Learner: the paper's MADDPG (Section VI-B: one actor and one centralized critic per UAV, the "
+                     "Table's gamma, tau, batch and buffer).")
+    else:
+        lines.append("Learner: LERE's default shared learner, not the paper's literal MADDPG: one actor and one "
+                     "agent-centred twin critic shared by the UAVs (TD3 target), actions as residuals on the "
+                     "decentralized Lloyd-PPA rule, which an anchor keeps them near (docs/design.md \"Learner\"). "
+                     "The 'paper' preset trains the paper's MADDPG.")
     if preset != "paper":
         lines.append(f"This is a '{preset}' preset result: small training budgets, shorter episodes and fewer Monte "
                      "Carlo realizations than the paper (see the preset in the configuration section). Absolute "
@@ -165,5 +173,6 @@ def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: 
         if key not in outputs and path.is_file():
             outputs[key] = ExperimentOutput.load(path)
     ordered = [outputs[k] for k in EXPERIMENTS if k in outputs]
-    write_report(out, ordered, header, discussion(outputs, preset, base.evolution.designer))
+    write_report(out, ordered, header, discussion(outputs, preset, base.evolution.designer,
+                                                  ctx.config().maddpg.learner))
     return outputs
