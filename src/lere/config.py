@@ -52,8 +52,9 @@ def param(default: Any, doc: str, lo: float | None = None, hi: float | None = No
 
 def _range_text(meta: dict) -> str:
     lo, hi = meta["lo"], meta["hi"]
-    left = "(" if meta["lo_open"] else "["
-    right = ")" if meta["hi_open"] else "]"
+    # an unbounded side is open: infinities are never allowed (every value must be finite)
+    left = "(" if meta["lo_open"] or lo is None else "["
+    right = ")" if meta["hi_open"] or hi is None else "]"
     return f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
 
 

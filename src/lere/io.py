@@ -1,13 +1,14 @@
 """Atomic file writes: a temporary file in the same folder, fsync, then a rename.
 
-Readers (and a resumed run) never see half a file: either the old content or the new one.
+Readers (and a resumed run) never see half a file: either the old content or the new one. Files get
+the permissions of an ordinary ``open(path, "w")`` (0666 less the umask), not ``mkstemp``'s 0600.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import tempfile
+import secrets
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
@@ -19,7 +20,7 @@ def atomic_write(path: str | os.PathLike[str], writer: Callable[[IO[bytes]], Non
     """Call ``writer`` on a binary temp file next to ``path`` and rename it over ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = _create_temp(path)
     try:
         with os.fdopen(fd, "wb") as fh:
             writer(fh)
@@ -30,6 +31,17 @@ def atomic_write(path: str | os.PathLike[str], writer: Callable[[IO[bytes]], Non
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _create_temp(path: Path) -> tuple[int, str]:
+    """A new, exclusively created temp file next to ``path``; mode 0666 lets the kernel apply the umask."""
+    for _ in range(100):
+        tmp = str(path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp")
+        try:
+            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666), tmp
+        except FileExistsError:  # a name another writer holds: draw again
+            continue
+    raise FileExistsError(f"no free temporary file name next to {str(path)!r}")
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:

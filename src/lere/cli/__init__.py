@@ -2,8 +2,11 @@
 
 Each subcommand lives in its own module of this package and provides ``add_arguments(parser)``
 and ``run(args) -> int``; its module docstring is the help text (with an example). Every
-subcommand accepts ``--config FILE.toml`` (the source of truth; flags override it), ``--out DIR``
-and ``--seed``.
+subcommand accepts ``--config FILE.toml`` (the source of truth; flags override it), ``--out DIR``,
+``--seed`` and ``--no-progress``.
+
+Exit codes: 0 success, 1 a run that finished without a result (failed or incomplete), 2 bad input
+(the message names the flag), 130 interrupted (Ctrl-C; the message says how to resume).
 """
 
 from __future__ import annotations
@@ -12,10 +15,15 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
+from lere import __version__
 from lere.config import ConfigError
 
-__all__ = ["main", "COMMANDS"]
+__all__ = ["main", "COMMANDS", "EXIT_INTERRUPTED"]
+
+EXIT_INTERRUPTED = 130
+"""exit status after Ctrl-C: 128 + SIGINT, what a shell reports for a process killed by it"""
 
 # subcommand -> module. Only the module of the command being run is imported, and each imports its
 # heavy dependencies (torch, numba) inside ``run``, so one command never pays for another's.
@@ -29,14 +37,51 @@ COMMANDS: dict[str, str] = {
 }
 
 
-def add_common_arguments(parser: argparse.ArgumentParser, *, out_required: bool = False) -> None:
-    """The flags every subcommand shares."""
+def add_common_arguments(parser: argparse.ArgumentParser, *, out_required: bool = False,
+                         out_help: str = "output directory", config_help: str | None = None,
+                         seed_help: str = "random seed (default 0)") -> None:
+    """The flags every subcommand shares. ``--seed`` defaults to None so that a command can tell a
+    given seed from the default (``--resume`` rejects one); :func:`seed_of` reads it."""
     parser.add_argument("--config", metavar="FILE.toml", default=None,
-                        help="TOML configuration (sections scenario, scenario.flight, scenario.radio, maddpg, "
-                             "evolution); flags override it")
-    parser.add_argument("--out", metavar="DIR", default=None, required=out_required,
-                        help="output directory")
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+                        help=config_help or "TOML configuration (sections scenario, scenario.flight, scenario.radio, "
+                                            "maddpg, evolution); flags override it")
+    parser.add_argument("--out", metavar="DIR", default=None, required=out_required, help=out_help)
+    parser.add_argument("--seed", type=int, default=None, help=seed_help)
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def seed_of(args: argparse.Namespace) -> int:
+    """The ``--seed`` given, else 0; a negative seed is a flag error."""
+    if args.seed is None:
+        return 0
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed}")
+    return args.seed
+
+
+def check_device(device: str) -> str:
+    """``--device`` checked in command-line words (the API's own check speaks of ``device=``)."""
+    import torch
+
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError):
+        raise ValueError(f"--device must be cpu, cuda or cuda:INDEX, got {device!r}") from None
+    if dev.type not in ("cpu", "cuda"):
+        raise ValueError(f"--device must be cpu, cuda or cuda:INDEX, got {device!r}")
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"--device {device}: no CUDA GPU is available here; use --device cpu")
+    return device
+
+
+def check_free_out(out: Path, what: str, force: bool) -> None:
+    """Refuse an ``--out`` that already holds files unless ``--force`` (then they are replaced one by one,
+    never the whole folder: it may be a training run's)."""
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"--out {str(out)!r} exists and is not a directory")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise FileExistsError(f"--out {str(out)!r} already holds files; {what} would overwrite them: choose "
+                              "another --out, or add --force to write over them")
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
@@ -44,14 +89,17 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="lere",
         description="LERE: flight-executable multi-UAV deployment for cell-free massive MIMO with "
-                    "LLM-evolved hybrid rewards.")
+                    "LLM-evolved hybrid rewards.",
+        epilog="Run `lere COMMAND --help` for a command's flags and examples.")
+    parser.add_argument("--version", action="version", version=f"lere {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, module_name in COMMANDS.items():
         if only is not None and name != only:
             continue
         module = importlib.import_module(module_name)
         doc = (module.__doc__ or "").strip()
-        summary = doc.splitlines()[0] if doc else name
+        # argparse %-formats help strings (for %(default)s); a literal '%' in a docstring must be doubled
+        summary = (doc.splitlines()[0] if doc else name).replace("%", "%%")
         p = sub.add_parser(name, help=summary, description=doc,
                            formatter_class=argparse.RawDescriptionHelpFormatter)
         module.add_arguments(p)
@@ -69,9 +117,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(args._module.run(args) or 0)
-    except (ConfigError, FileNotFoundError, FileExistsError, ValueError) as exc:
+    except (ConfigError, FileNotFoundError, FileExistsError, IsADirectoryError, ValueError) as exc:
         print(f"lere {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # a command with something to resume says how in its own run()
+        print(f"lere {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -10,13 +10,19 @@ Examples::
 Test episode i uses env seed test_seed + i (default 10000, 10001, ...): every policy and both
 execution models see the same UE layouts and initial states. Writes results_N<n>.json and a 3D
 trajectory plot (targets vs realized, UEs on the ground) per motion into --out (default RUN/eval).
-A run is re-evaluated only at the antenna number N it was trained at (train per N).
+An --out that holds an earlier evaluation is refused unless --force, which replaces it: the earlier
+results_*.json and trajectory_*.png that this evaluation did not rewrite are removed after it
+succeeded (so no plot outlives its results). A run is re-evaluated
+only at the antenna number N it was trained at (train per N).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
+
+_RESULT_FILES = ("results_N*.json", "trajectory_*_N*.png")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,10 +39,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="N antennas per UAV (a run: must equal its trained N; a baseline: any N)")
     parser.add_argument("--realizations", type=int, default=None,
                         help="Monte Carlo realizations per slot (default scenario.radio.eval_realizations)")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--force", action="store_true", help="replace an earlier evaluation in --out")
+    parser.add_argument("--device", default="cpu", help="torch device of a run's policy: cpu or cuda (default cpu)")
+
+
+def _earlier(out: Path, force: bool) -> list[Path]:
+    """The files of an earlier evaluation in ``out``; refused unless ``force``."""
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"--out {str(out)!r} exists and is not a directory")
+    earlier = sorted(p for pattern in _RESULT_FILES for p in out.glob(pattern)) if out.is_dir() else []
+    if earlier and not force:
+        more = f" and {len(earlier) - 1} more" if len(earlier) > 1 else ""
+        raise FileExistsError(f"--out {str(out)!r} already holds an evaluation ({earlier[0].name}{more}): choose "
+                              "another --out, or add --force to replace it")
+    return earlier
+
+
+def _episodes(n: int) -> str:
+    return f"{n} episode" if n == 1 else f"{n} episodes"
 
 
 def run(args: argparse.Namespace) -> int:
+    from lere.cli import check_device, seed_of
     from lere.config import load_config
     from lere.marl.assess import assess
 
@@ -48,18 +72,31 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--test-seed must be >= 0, got {args.test_seed}")
     if args.run is not None and args.config is not None:
         raise ValueError("--config: a run is evaluated with its own stored config.toml")
+    if args.policy is not None and args.out is None:
+        raise ValueError("--out DIR is required with --policy (a baseline has no run directory)")
+    check_device(args.device)
+    if args.run is not None and not (Path(args.run) / "run.json").is_file():
+        raise FileNotFoundError(f"RUN {args.run!r} is not a run directory written by lere train (no run.json)")
+    out = Path(args.out) if args.out is not None else Path(args.run) / "eval"
+    earlier = _earlier(out, args.force)
     config = load_config(args.config) if args.policy is not None else None
     motions = (args.motion,) if args.motion else ("fm", "im")
     summary = assess(run_dir=args.run, policy=args.policy, config=config, motions=motions, episodes=args.episodes,
-                     test_seed=args.test_seed, policy_seed=args.seed, antennas=args.antennas,
-                     realizations=args.realizations, out=args.out, progress=not args.no_progress)
+                     test_seed=args.test_seed, policy_seed=seed_of(args), antennas=args.antennas,
+                     realizations=args.realizations, out=out, progress=not args.no_progress, device=args.device)
+    n = summary["n_antennas"]
+    written = {f"results_N{n}.json", *(f"trajectory_{m}_N{n}.png" for m in motions)}
+    for path in earlier:
+        if path.name not in written:
+            path.unlink()
     for motion, res in summary["results"].items():
         ci = res["S_ep_ci95"]
-        ci_text = f"[{ci[0]:.3f}, {ci[1]:.3f}]" if ci else "n/a"
+        ci_text = f"[{ci[0]:.3f}, {ci[1]:.3f}]" if ci else "n/a (one episode)"
         tag = ""
         if "matched" in summary:
             tag = " (matched)" if motion == summary["matched"] else " (mismatched)"
         print(f"{res['policy']} {motion.upper()}{tag}: S_ep = {res['S_ep_mean']:.3f} bit/s/Hz, 95% CI {ci_text}; "
-              f"PER_ep = {res['PER_ep_mean']:.4f}  ({res['episodes']} episodes, N = {summary['n_antennas']})")
+              f"PER_ep = {res['PER_ep_mean']:.4f}  ({_episodes(res['episodes'])}, N = {summary['n_antennas']})")
     print(json.dumps({k: v for k, v in summary.items() if k != "results"}))
+    print(f"results: {out / f'results_N{n}.json'} and trajectory plots in {out}")
     return 0

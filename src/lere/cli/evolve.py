@@ -13,7 +13,9 @@ Examples::
 The config file (``--config``) is the source of truth; ``--preset`` then flags override it. For
 ``--method eureka``, ``--iterations`` / ``--candidates`` set ``eureka_iterations`` /
 ``eureka_candidates`` (defaults 5 and 16). ``--resume RUN`` continues RUN with its stored
-config and seed (no other flags). Writes ``result.json``, ``report.md`` and ``R_opt.py`` in the run.
+config and seed (only --device and --no-progress may be given with it). Writes ``result.json``,
+``report.md`` and ``R_opt.py`` in the run. Exit status 1 when no candidate trained or the run failed
+(an LLM endpoint that never answered: resume once it is up), 130 after Ctrl-C (resume as well).
 """
 
 from __future__ import annotations
@@ -24,10 +26,11 @@ import json
 import sys
 from pathlib import Path
 
-from lere.cli import add_common_arguments
+from lere.cli import EXIT_INTERRUPTED, add_common_arguments, check_device, seed_of
 
 _OVERRIDES = ("method", "designer", "base_url", "model", "preset", "backend", "address", "workers", "iterations",
-              "candidates", "train_episodes", "motion", "relabel", "no_macro", "no_micro", "no_logic", "no_context", "config")
+              "candidates", "train_episodes", "motion", "relabel", "no_macro", "no_micro", "no_logic", "no_context", "config",
+              "seed", "out")
 
 
 def _pct(x: float | None) -> str:
@@ -35,28 +38,43 @@ def _pct(x: float | None) -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_common_arguments(parser)
-    parser.add_argument("--method", choices=("lere", "eureka"), default=None, help="reward-design method")
+    from lere.config import EvolutionConfig
+
+    d = EvolutionConfig()
+    add_common_arguments(parser, out_help="the evolution run directory to write (required unless --resume)")
+    parser.add_argument("--quiet", dest="no_progress", action="store_true", help="same as --no-progress")
+    parser.add_argument("--method", choices=("lere", "eureka"), default=None,
+                        help=f"reward-design method (default: evolution.method, {d.method})")
     parser.add_argument("--designer", choices=("offline", "openai"), default=None,
-                        help="who writes reward code (offline: deterministic rules, not an LLM)")
-    parser.add_argument("--base-url", default=None, help="OpenAI-compatible endpoint (key from OPENAI_API_KEY)")
-    parser.add_argument("--model", default=None, help="chat model name")
-    parser.add_argument("--preset", choices=("smoke", "quick", "paper"), default=None, help="budget preset")
+                        help="who writes reward code (offline: deterministic rules, not an LLM; default: "
+                             f"evolution.designer, {d.designer}; openai when --base-url is given)")
+    parser.add_argument("--base-url", default=None,
+                        help="OpenAI-compatible endpoint (key from OPENAI_API_KEY; default: the SDK's)")
+    parser.add_argument("--model", default=None, help=f"chat model name (default: evolution.model, {d.model})")
+    parser.add_argument("--preset", choices=("smoke", "quick", "paper"), default=None,
+                        help="budget preset applied on top of --config (default: none)")
     parser.add_argument("--resume", metavar="RUN", default=None, help="continue the evolution run in RUN")
-    parser.add_argument("--backend", choices=("local", "ray"), default=None, help="training backend")
-    parser.add_argument("--address", default=None, help="Ray cluster address (backend ray)")
-    parser.add_argument("--workers", type=int, default=None, help="parallel training jobs")
-    parser.add_argument("--iterations", type=int, default=None, help="evolution rounds after the initial one")
-    parser.add_argument("--candidates", type=int, default=None, help="reward candidates per round")
-    parser.add_argument("--train-episodes", type=int, default=None, help="MADDPG episodes per candidate")
-    parser.add_argument("--motion", choices=("fm", "im"), default=None, help="execution model (default fm)")
+    parser.add_argument("--backend", choices=("local", "ray"), default=None,
+                        help=f"training backend (default: evolution.backend, {d.backend})")
+    parser.add_argument("--address", default=None, help="Ray cluster address (backend ray; default: a local Ray)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help=f"parallel training jobs (default: evolution.workers, {d.workers})")
+    parser.add_argument("--iterations", type=int, default=None,
+                        help=f"evolution rounds after the initial one (default {d.iterations}; eureka "
+                             f"{d.eureka_iterations})")
+    parser.add_argument("--candidates", type=int, default=None,
+                        help=f"reward candidates per round (default {d.candidates}; eureka {d.eureka_candidates})")
+    parser.add_argument("--train-episodes", type=int, default=None,
+                        help=f"MADDPG episodes per candidate (default: evolution.train_episodes, {d.train_episodes})")
+    parser.add_argument("--motion", choices=("fm", "im"), default=None,
+                        help=f"execution model (default: evolution.motion, {d.motion})")
+    parser.add_argument("--device", default="cpu", help="torch device candidates train on: cpu or cuda (default cpu)")
     for kind in ("macro", "micro", "logic", "context"):
         parser.add_argument(f"--no-{kind}", action="store_true", help=f"ablation: disable {kind} "
                             + ("(history context across rounds)" if kind == "context" else "feedback"))
     parser.add_argument("--relabel", action="store_true",
                         help="candidates of a round share transitions relabelled under each reward (faster; the "
                              "paper trains each candidate independently, the default)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
 def _config(args: argparse.Namespace):
@@ -91,32 +109,50 @@ def _config(args: argparse.Namespace):
 def run(args: argparse.Namespace) -> int:
     from lere.config import load_config
     from lere.evolution import run_eureka, run_lere
+    from lere.evolution.loop import tied_text
 
+    check_device(args.device)
     if args.resume is not None:
         given = [f"--{k.replace('_', '-')}" for k in _OVERRIDES if getattr(args, k) not in (None, False)]
-        if given or args.out is not None:
-            raise ValueError(f"--resume continues a run with its stored config and seed; drop {given or ['--out']}")
+        if given:
+            raise ValueError(f"--resume continues a run with its stored config and seed; drop {', '.join(given)}")
         out = Path(args.resume)
         if not (out / "run.json").is_file():
-            raise FileNotFoundError(f"{str(out)!r} holds no evolution run (no run.json)")
+            raise FileNotFoundError(f"--resume {str(out)!r} holds no evolution run (no run.json)")
         config = load_config(out / "config.toml")
         seed = int(json.loads((out / "run.json").read_text(encoding="utf-8"))["seed"])
         resume = True
     else:
         if args.out is None:
             raise ValueError("--out DIR is required (or --resume RUN)")
-        config, out, seed, resume = _config(args), Path(args.out), args.seed, False
+        out = Path(args.out)
+        if (out / "run.json").is_file():  # the loop's own refusal speaks of resume=True
+            raise FileExistsError(f"--out {str(out)!r} already holds an evolution run: continue it with "
+                                  f"`lere evolve --resume {out}` or choose another --out")
+        config, seed, resume = _config(args), seed_of(args), False
     runner = run_eureka if config.evolution.method == "eureka" else run_lere
-    result = runner(config, out, seed=seed, resume=resume, progress=not args.quiet)
+    try:
+        result = runner(config, out, seed=seed, resume=resume, progress=not args.no_progress, device=args.device)
+    except KeyboardInterrupt:
+        if not (out / "run.json").is_file():  # stopped before the run directory existed
+            raise
+        print(f"lere evolve: interrupted; finished steps are kept: resume with `lere evolve --resume {out}`",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
     a = result.accounting
     print(f"{result.method.upper()} evolution ({a['designer']}): {result.status}")
     for b in result.per_round_best:
         if b is not None:
-            print(f"  round {b['round']}: {b['name']}  S_ep {b['S_ep']:.4g} bit/s/Hz  PER_ep {b['PER_ep']:.4g}")
+            tie = f"  ({tied_text(b['tied_with'])})" if b["tied_with"] else ""
+            print(f"  round {b['round']}: {b['name']}  S_ep {b['S_ep']:.4g} bit/s/Hz  PER_ep {b['PER_ep']:.4g}{tie}")
     print(f"  queries {a['llm_queries']}, tokens {a['total_tokens']}, executability "
           f"{_pct(a['executability_rate'])}, RLAC pass "
           f"{_pct(a['rlac_pass_rate'])}, "
           f"wall {a['wall_s']:.1f} s")
+    if result.status == "failed":
+        print(f"lere evolve: failed: {result.error}\n  report: {out / 'report.md'}; resume with "
+              f"`lere evolve --resume {out}` once the endpoint answers", file=sys.stderr)
+        return 1
     if result.best_code is None:
         print("  no candidate trained: no R_opt", file=sys.stderr)
         return 1

@@ -1,8 +1,10 @@
 """Reproduce the flight-execution-error study of Section IV (the data of Fig. 4 (a)-(c)).
 
 Writes CSV tables, PNG plots, summary.json and summary.txt (which says, for each trend the paper
-states, whether this flight model shows it) to --out. Flight parameters come from the config's
-[scenario.flight]; the study runs with the disturbances off. Examples::
+states, whether this flight model shows it) to --out (default flight-errors-PRESET). An --out that
+already holds files is refused unless --force; a training or evolution run's folder always is.
+Flight parameters come from the config's [scenario.flight]; the study runs with the disturbances
+off. Examples::
 
     lere flight-errors --preset quick --out flight-errors-quick      # < 1 min
     lere flight-errors --preset paper --config my.toml --out fe-paper --seed 3
@@ -12,14 +14,15 @@ from __future__ import annotations
 
 import argparse
 
-from lere.cli import add_common_arguments
+from lere.cli import add_common_arguments, check_free_out, seed_of
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_common_arguments(parser)
+    add_common_arguments(parser, out_help="output directory (default flight-errors-PRESET)")
     parser.add_argument("--preset", default="quick", choices=("smoke", "quick", "paper"),
-                        help="study size: smoke (seconds, CI), quick (< 1 min), paper (many directions per point)")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+                        help="study size: smoke (seconds, CI), quick (< 1 min, the default), paper (many "
+                             "directions per point)")
+    parser.add_argument("--force", action="store_true", help="write over the files of an earlier study in --out")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -29,8 +32,12 @@ def run(args: argparse.Namespace) -> int:
     from lere.experiments.flight_errors import run_flight_error_study
 
     out = Path(args.out or f"flight-errors-{args.preset}")
+    if (out / "run.json").is_file():
+        raise FileExistsError(f"--out {str(out)!r} holds a training or evolution run (run.json); the study needs "
+                              "a folder of its own")
+    check_free_out(out, "the study", args.force)
     params = load_config(args.config).scenario.flight
-    run_flight_error_study(params, args.preset, out, seed=args.seed, progress=not args.no_progress)
+    run_flight_error_study(params, args.preset, out, seed=seed_of(args), progress=not args.no_progress)
     print((out / "summary.txt").read_text(encoding="utf-8"), end="")
     print(f"files: {out}")
     return 0

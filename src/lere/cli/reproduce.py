@@ -12,18 +12,17 @@ from __future__ import annotations
 
 import argparse
 
-from lere.cli import add_common_arguments
+from lere.cli import add_common_arguments, seed_of
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_common_arguments(parser)
+    add_common_arguments(parser, out_help="output directory (default reproduce-PRESET)")
     parser.add_argument("--preset", default="quick", choices=("smoke", "quick", "paper"),
-                        help="budget: smoke (CI, minutes), quick (< 20 min), paper (full scale)")
+                        help="budget: smoke (CI, minutes), quick (< 20 min, the default), paper (full scale)")
     parser.add_argument("--only", nargs="+", metavar="EXPERIMENT", default=None,
                         help="run only these experiments (flight_errors, convergence, antennas, cross_eval, "
-                             "trajectories, ablation, efficiency, transfer, oracle)")
+                             "trajectories, ablation, efficiency, transfer, oracle; default: all)")
     parser.add_argument("--force", action="store_true", help="start anew in an --out that holds another run")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -33,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     from lere.experiments import reproduce
 
     out = Path(args.out or f"reproduce-{args.preset}")
-    reproduce(preset=args.preset, out=out, only=args.only, config=load_config(args.config), seed=args.seed,
+    reproduce(preset=args.preset, out=out, only=args.only, config=load_config(args.config), seed=seed_of(args),
               progress=not args.no_progress, force=args.force)
     print(f"report: {out / 'report.md'} and {out / 'report.html'}")
     return 0

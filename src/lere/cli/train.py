@@ -12,16 +12,18 @@ The run directory holds config.toml (the resolved config), run.json, reward.py, 
 metrics.jsonl (per episode: S_ep, PER_ep, return, steps/s, reward-component mean/var across agents,
 losses), evaluations.jsonl (fixed test seeds), checkpoint.pt, learning_curve.png and TensorBoard
 events in tb/ when the tensorboard package is installed. An existing run is never replaced unless
---force is given.
+--force is given. run.json's status is running, complete, stopped, interrupted (Ctrl-C: exit 130,
+resume with --resume) or failed (with the error; e.g. a reward step that overran its time limit).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
-from lere.cli import add_common_arguments
+from lere.cli import EXIT_INTERRUPTED, add_common_arguments, check_device, seed_of
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,7 +42,50 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", default="cpu", help="torch device: cpu or cuda (default cpu)")
     parser.add_argument("--threads", type=int, default=1,
                         help="torch CPU threads (default 1: two jobs in parallel beat two threads)")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _reward_file(name: str) -> object:
+    """The screened reward of ``--reward-file``, every failure named with the file."""
+    from lere.rewards import RewardRejected, load_reward
+
+    path = Path(name)
+    if path.is_dir():
+        raise IsADirectoryError(f"--reward-file {name!r} is a directory; give a reward code file (.py)")
+    if not path.is_file():
+        raise FileNotFoundError(f"--reward-file {name!r} does not exist")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"--reward-file {name!r} is not UTF-8 text (byte {exc.start}); a reward file is Python "
+                         "source code") from None
+    if not text.strip():
+        raise ValueError(f"--reward-file {name!r} is empty; it must define WEIGHTS, global_terms(ctx) and "
+                         "local_terms(ctx)")
+    try:
+        return load_reward(text)
+    except RewardRejected as exc:
+        raise ValueError(f"--reward-file {name!r}: {exc}") from None
+
+
+def _check_out(out: Path, force: bool) -> None:
+    """The trainer's own refusal speaks of ``force=True``; say it in flags."""
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"--out {str(out)!r} exists and is not a directory")
+    if out.is_dir() and any(out.iterdir()):
+        if not (out / "run.json").is_file():
+            raise FileExistsError(f"--out {str(out)!r} is not empty and holds no LERE run; choose another --out "
+                                  "(--force replaces only LERE runs)")
+        if not force:
+            raise FileExistsError(f"--out {str(out)!r} already holds a run: add --force to replace it, or "
+                                  f"continue it with `lere train --resume {out}`")
+
+
+def _interrupted(run_dir: Path) -> int:
+    meta = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))
+    print(f"lere train: interrupted in episode {meta.get('interrupted_in', '?')} (the checkpoint holds "
+          f"{meta.get('episodes_done', 0)} episode(s)); resume with `lere train --resume {run_dir}`",
+          file=sys.stderr)
+    return EXIT_INTERRUPTED
 
 
 def run(args: argparse.Namespace) -> int:
@@ -49,10 +94,17 @@ def run(args: argparse.Namespace) -> int:
 
     if args.episodes is not None and args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.threads < 1:
+        raise ValueError(f"--threads must be >= 1, got {args.threads}")
+    check_device(args.device)
     if args.resume is not None:
-        if args.config or args.preset or args.reward or args.reward_file or args.force:
-            raise ValueError("--resume RUN continues the stored run: do not combine it with --config, --preset, "
-                             "--reward, --reward-file or --force")
+        given = [flag for flag, value in (("--config", args.config), ("--preset", args.preset),
+                                          ("--reward", args.reward), ("--reward-file", args.reward_file),
+                                          ("--force", args.force), ("--seed", args.seed is not None),
+                                          ("--out", args.out)) if value]
+        if given:
+            raise ValueError(f"--resume RUN continues the stored run with its own config, reward and seed: drop "
+                             f"{', '.join(given)}")
         run_dir = Path(args.resume)
         meta_path = run_dir / "run.json"
         if not meta_path.is_file():
@@ -60,27 +112,36 @@ def run(args: argparse.Namespace) -> int:
         meta = json.loads(meta_path.read_text(encoding="utf-8"))
         if args.motion is not None and args.motion != meta["motion"]:
             raise ValueError(f"--motion {args.motion} differs from the run's motion {meta['motion']}")
-        result = train(None, None, motion=meta["motion"], episodes=args.episodes, seed=int(meta["seed"]),
-                       out=run_dir, resume=True, progress=not args.no_progress, device=args.device,
-                       threads=args.threads)
+        try:
+            result = train(None, None, motion=meta["motion"], episodes=args.episodes, seed=int(meta["seed"]),
+                           out=run_dir, resume=True, progress=not args.no_progress, device=args.device,
+                           threads=args.threads)
+        except KeyboardInterrupt:
+            return _interrupted(run_dir)
     else:
         if args.out is None:
             raise ValueError("--out DIR is required (the run directory to write)")
+        _check_out(Path(args.out), args.force)
         config = load_config(args.config)
         episodes = args.episodes
         if args.preset is not None:
             config, preset_episodes = apply_preset(config, args.preset)
             episodes = preset_episodes if episodes is None else episodes
-        if args.reward_file is not None:
-            path = Path(args.reward_file)
-            if not path.is_file():
-                raise FileNotFoundError(f"--reward-file {args.reward_file!r} does not exist")
-            reward = path.read_text(encoding="utf-8")
-        else:
-            reward = args.reward or "lere_opt"
-        result = train(config, reward, motion=args.motion or "fm", episodes=episodes, seed=args.seed,
-                       out=args.out, force=args.force, progress=not args.no_progress, device=args.device,
-                       threads=args.threads)
+        if args.reward is not None:
+            from lere.rewards import NAMED_REWARDS
+
+            if args.reward not in NAMED_REWARDS:
+                raise ValueError(f"--reward {args.reward!r} is not a named reward; valid: {sorted(NAMED_REWARDS)} "
+                                 "(or give your own with --reward-file FILE.py)")
+        reward = _reward_file(args.reward_file) if args.reward_file is not None else args.reward or "lere_opt"
+        try:
+            result = train(config, reward, motion=args.motion or "fm", episodes=episodes, seed=seed_of(args),
+                           out=args.out, force=args.force, progress=not args.no_progress, device=args.device,
+                           threads=args.threads)
+        except KeyboardInterrupt:
+            if not (Path(args.out) / "run.json").is_file():  # stopped before the run directory existed
+                raise
+            return _interrupted(Path(args.out))
     last = result.history[-1] if result.history else {}
     print(json.dumps({"run_dir": str(result.run_dir), "episodes": len(result.history),
                       "env_steps": result.env_steps, "wall_time_s": round(result.wall_time, 1),

@@ -21,7 +21,9 @@ import importlib
 import json
 import multiprocessing as mp
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Mapping, Sequence
@@ -57,6 +59,8 @@ class TrainJob:
     """``module:function`` taking the job and returning the outcome dict"""
     members: tuple[tuple[str, str, str], ...] = ()
     """(name, reward code, out) of every candidate of a shared-collection group job (else empty)"""
+    device: str = "cpu"
+    """torch device the learner trains on"""
 
     def __post_init__(self) -> None:
         if self.motion not in ("fm", "im"):
@@ -110,6 +114,20 @@ def _child(job: TrainJob, conn: Any) -> None:
 OnDone = Callable[[TrainJob, Mapping[str, Any]], None]
 
 
+def _start_deaf_to_ctrl_c(proc: Any) -> None:
+    """Start a worker with SIGINT ignored. Ctrl-C reaches the whole process group; the parent alone
+    handles it (and terminates the workers), so a worker prints no traceback of its own. An ignored
+    signal stays ignored across exec and Python keeps it so, which covers the worker's start-up imports."""
+    if threading.current_thread() is not threading.main_thread():
+        proc.start()
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        proc.start()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 class LocalBackend:
     """Spawned processes, at most ``workers`` at a time, each killed after ``job_timeout`` seconds."""
 
@@ -138,12 +156,27 @@ class LocalBackend:
             if on_done is not None:
                 on_done(jobs[i], result)
 
+        try:
+            self._loop(ctx, jobs, pending, running, finish)
+        except BaseException:  # Ctrl-C or a bug in the parent: no worker may outlive it
+            for proc, _, _ in running.values():
+                proc.terminate()
+            for proc, _, _ in running.values():
+                proc.join(5.0)
+                if proc.is_alive():
+                    proc.kill()
+                    proc.join()
+            raise
+        return [results[i] for i in range(len(jobs))]
+
+    def _loop(self, ctx: Any, jobs: Sequence[TrainJob], pending: list[tuple[int, TrainJob]],
+              running: dict[int, tuple[Any, Any, float]], finish: Callable[[int, dict[str, Any]], None]) -> None:
         while pending or running:
             while pending and len(running) < self.workers:
                 i, job = pending.pop(0)
                 recv, send = ctx.Pipe(duplex=False)
                 proc = ctx.Process(target=_child, args=(job, send), name=f"lere-train-{job.name}", daemon=False)
-                proc.start()
+                _start_deaf_to_ctrl_c(proc)
                 send.close()
                 running[i] = (proc, recv, time.time())
             wait([r for _, r, _ in running.values()] + [p.sentinel for p, _, _ in running.values()],
@@ -173,7 +206,6 @@ class LocalBackend:
                 recv.close()
                 del running[i]
                 finish(i, result)
-        return [results[i] for i in range(len(jobs))]
 
 
 class RayBackend:

@@ -19,7 +19,8 @@ from typing import Any, Protocol
 from lere.config import EvolutionConfig
 from lere.io import atomic_write_json
 
-__all__ = ["DesignRequest", "DesignReply", "Designer", "DesignerError", "BudgetExceeded", "Budget",
+__all__ = ["DesignRequest", "DesignReply", "Designer", "DesignerError", "BudgetExceeded", "DesignerUnreachable",
+           "Budget",
            "OpenAIDesigner", "DESIGNERS", "make_designer", "estimate_tokens"]
 
 
@@ -86,6 +87,13 @@ class BudgetExceeded(DesignerError):
     """The next request would exceed ``max_queries`` or ``max_tokens_total``; it was not sent."""
 
 
+class DesignerUnreachable(DesignerError):
+    """No attempt reached a server (connection refused, no route, DNS): the endpoint is down or wrong.
+
+    Unlike a server's own error this says nothing about the candidate, so the loop stops the run as
+    failed instead of recording the candidate, and ``--resume`` asks again."""
+
+
 def estimate_tokens(messages: Sequence[Mapping[str, str]]) -> int:
     """Upper-side estimate of the prompt tokens (3 characters per token, plus per-message framing).
 
@@ -129,6 +137,12 @@ class Budget:
 
     def count_query(self) -> None:
         self.queries += 1
+        self.save()
+
+    def refund_query(self) -> None:
+        """Un-count a request that never reached a server (counted before sending, so that a kill
+        mid-request cannot leave it uncounted)."""
+        self.queries -= 1
         self.save()
 
     def save(self) -> None:
@@ -207,6 +221,7 @@ class OpenAIDesigner:
         estimate = estimate_tokens(messages)
         errors: list[str] = []
         attempt = retries = 0
+        reached = False  # whether any attempt got an answer from a server (an error status counts)
         while True:
             attempt += 1
             body = {"model": cfg.model, "messages": messages, "temperature": cfg.temperature,
@@ -226,7 +241,12 @@ class OpenAIDesigner:
             except Exception as exc:  # classified below; anything unexpected is not retried
                 switch = self._rejects_cap_param(exc)
                 retry = self._retryable(exc)
-                entry.update(error=f"{type(exc).__name__}: {exc}", retry=retry or switch,
+                unreached = self._unreached(exc)
+                if unreached:
+                    self._budget.refund_query()
+                else:
+                    reached = True
+                entry.update(error=f"{type(exc).__name__}: {exc}", retry=retry or switch, reached_server=not unreached,
                              seconds=time.time() - started)
                 self._log(entry)
                 errors.append(f"{type(exc).__name__}: {str(exc)[:200]}")
@@ -236,6 +256,9 @@ class OpenAIDesigner:
                 if not retry:
                     raise DesignerError(f"request failed: {errors[-1]}", attempt) from exc
                 if retries >= cfg.max_retries:
+                    if not reached:
+                        raise DesignerUnreachable(f"no server answered at {cfg.base_url or 'the OpenAI API'} "
+                                                  f"({attempt} attempts): {errors[-1]}", attempt) from exc
                     raise DesignerError(f"no reply after {cfg.max_retries} retries; last error {errors[-1]}",
                                         attempt) from exc
                 self._sleep(self._retry_delay(retries, exc))
@@ -258,6 +281,12 @@ class OpenAIDesigner:
     def _rejects_cap_param(self, exc: Exception) -> bool:
         return (self._cap_param == "max_completion_tokens" and isinstance(exc, self._openai.BadRequestError)
                 and "max_completion_tokens" in str(exc))
+
+    def _unreached(self, exc: Exception) -> bool:
+        """The request never reached a server: a connection error that is not a timeout (a timed-out
+        request may have been received and billed)."""
+        o = self._openai
+        return isinstance(exc, o.APIConnectionError) and not isinstance(exc, o.APITimeoutError)
 
     def _retryable(self, exc: Exception) -> bool:
         o = self._openai

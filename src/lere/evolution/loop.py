@@ -20,7 +20,9 @@ Run directory (every file written atomically, each right after the step that pro
     history.json  result.json  report.md  R_opt.py
 
 ``resume=True`` skips every step whose file exists, so a run killed at any point redoes nothing
-that finished (a training job killed half-way continues from its last checkpoint).
+that finished (a training job killed half-way continues from its last checkpoint). ``run.json``'s
+status: running, complete, budget_exhausted, failed (the designer's endpoint never answered; the
+unanswered candidates have no reply.json, so a resume asks again) or interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -38,8 +40,8 @@ from typing import Any
 from lere.config import LereConfig, config_to_dict, load_config, save_config
 from lere.evolution.backends import DEFAULT_TRAINER, TrainJob, make_backend
 from lere.evolution.context import system_message
-from lere.evolution.designers import (Budget, BudgetExceeded, Designer, DesignerError, DesignRequest,
-                                      make_designer)
+from lere.evolution.designers import (Budget, BudgetExceeded, Designer, DesignerError, DesignerUnreachable,
+                                      DesignRequest, make_designer)
 from lere.evolution.extract import extract_reward_code
 from lere.evolution.feedback import (eureka_reflection, execution_feedback, logic_feedback, macro_feedback,
                                      micro_feedback)
@@ -53,6 +55,9 @@ __all__ = ["EvolutionResult", "run_lere", "run_eureka", "load_result", "RUN_FORM
 log = logging.getLogger("lere.evolution")
 
 RUN_FORMAT = "lere-evolution-run-v1"
+TIE_S_EP = 1e-3
+"""candidates whose evaluation S_ep differ by less [bit/s/Hz] are reported as tied: the 4 significant digits
+shown, and far below the spread over a few test episodes"""
 _FOCUS = ("the team SE objective and the interference it suffers", "the individual SE contribution of each UAV",
           "the flight executability of the commanded targets")
 
@@ -78,7 +83,9 @@ class EvolutionResult:
     accounting: dict[str, Any]
     """queries, prompt/completion tokens, generated, executable, executability rate, RLAC pass rate, wall time"""
     status: str = "complete"
-    """"complete" or "budget_exhausted\""""
+    """"complete", "budget_exhausted" or "failed\""""
+    error: str | None = None
+    """why a failed run stopped (the designer's connection error)"""
 
     @property
     def per_round_best(self) -> list[dict[str, Any] | None]:
@@ -87,7 +94,7 @@ class EvolutionResult:
         for r in self.rounds:
             b = r.get("best")
             out.append(None if b is None else {"round": r["round"], "name": b["name"], "S_ep": b["S_ep"],
-                                               "PER_ep": b["PER_ep"]})
+                                               "PER_ep": b["PER_ep"], "tied_with": b.get("tied_with", [])})
         return out
 
     def to_json(self) -> dict[str, Any]:
@@ -96,7 +103,7 @@ class EvolutionResult:
                 "best_metrics": self.best_metrics,
                 "best_policy_dir": None if self.best_policy_dir is None else str(self.best_policy_dir),
                 "per_round_best": self.per_round_best, "accounting": self.accounting, "status": self.status,
-                "rounds": self.rounds}
+                "error": self.error, "rounds": self.rounds}
 
 
 def load_result(out: str | Path) -> EvolutionResult:
@@ -108,7 +115,8 @@ def load_result(out: str | Path) -> EvolutionResult:
     return EvolutionResult(method=d["method"], out=Path(d["out"]), designer=d["designer"], is_llm=d["is_llm"],
                            best_name=d["best_name"], best_code=d["best_code"], best_metrics=d["best_metrics"],
                            best_policy_dir=None if d["best_policy_dir"] is None else Path(d["best_policy_dir"]),
-                           rounds=d["rounds"], accounting=d["accounting"], status=d["status"])
+                           rounds=d["rounds"], accounting=d["accounting"], status=d["status"],
+                           error=d.get("error"))
 
 
 def _read(path: Path) -> Any:
@@ -139,6 +147,7 @@ class _Run:
     budget: Budget
     progress: bool
     trainer: str
+    device: str = "cpu"
     history: HistoryContext = field(default_factory=HistoryContext)
     bank: EpisodeBank | None = None
     wall_before: float = 0.0
@@ -251,6 +260,8 @@ class _Run:
             except BudgetExceeded as exc:
                 log.warning("designer budget exhausted in round %d: %s", r, exc)
                 return False
+            except DesignerUnreachable:
+                raise  # no reply.json: the candidate is asked again on --resume
             except DesignerError as exc:
                 log.warning("designer failed on %s: %s", cand.name, exc)
                 record = {"ok": False, "error": str(exc), "attempts": exc.attempts,
@@ -302,7 +313,7 @@ class _Run:
             job = TrainJob(name=cand.name, reward_code=cand.code, config=self.config, seed=self.seed,
                            out=str(cand.folder / "job"), episodes=self.evo.train_episodes,
                            eval_episodes=self.evo.eval_episodes, eval_seed=self.config.maddpg.eval_seed,
-                           motion=self.evo.motion, trainer=self.trainer)
+                           motion=self.evo.motion, trainer=self.trainer, device=self.device)
             if job.result_path.is_file():
                 cand.outcome = _read(job.result_path)
             else:
@@ -395,7 +406,9 @@ class _Run:
                 fb["micro"] = micro_feedback(best.name, reward, records, self.evo.micro_samples)
                 texts["micro"] = fb["micro"]["text"]
             best_record = {"name": best.name, "code": best.code, "S_ep": o["S_ep"], "PER_ep": o["PER_ep"],
-                           "policy_dir": str(best.folder / "job" / o.get("policy_dir", "train"))}
+                           "policy_dir": str(best.folder / "job" / o.get("policy_dir", "train")),
+                           "tied_with": [c.name for c in ok if c is not best
+                                         and abs(c.outcome["S_ep"] - o["S_ep"]) < TIE_S_EP]}
         if fb["logic"]:
             texts["logic"] = "\n".join(d["text"] for d in fb["logic"])
         b = best_record or {}
@@ -442,13 +455,18 @@ class _Run:
             from lere.evolution.bank import collect_bank
 
             self.bank = collect_bank(self.config, self.out / "bank", seed=self.seed, progress=self.progress)
-        status = "complete"
+        status, error = "complete", None
         for r in range(n_rounds):
             rdir = self.out / "rounds" / f"r{r}"
             if (rdir / "round.json").is_file():
                 continue
             cands = [_Candidate(c, self.candidate_name(r, c), rdir / f"c{c}") for c in range(per_round)]
-            finished = self.design(r, cands)
+            try:
+                finished = self.design(r, cands)
+            except DesignerUnreachable as exc:
+                log.warning("designer unreachable in round %d: %s", r, exc)
+                status, error = "failed", f"the designer's endpoint never answered in round {r}: {exc}"
+                break
             self.save_run_json("running")
             if not finished and not any(c.reply is not None for c in cands):
                 status = "budget_exhausted"  # nothing was generated: leave no empty round behind
@@ -467,7 +485,7 @@ class _Run:
             if not finished:
                 status = "budget_exhausted"
                 break
-        result = self.result(status)
+        result = self.result(status, error)
         self.save_run_json(result.status)
         atomic_write_json(self.out / "result.json", result.to_json())
         atomic_write_text(self.out / "report.md", render_report(result))
@@ -477,12 +495,12 @@ class _Run:
             atomic_write_text(self.out / "R_opt.py", result.best_code)
         return result
 
-    def result(self, status: str) -> EvolutionResult:
+    def result(self, status: str, error: str | None = None) -> EvolutionResult:
         rounds = []
         for rdir in sorted((self.out / "rounds").glob("r*"), key=lambda p: int(p.name[1:])):
             if (rdir / "round.json").is_file():
                 rounds.append(_read(rdir / "round.json"))
-        if any(c["designer_ok"] is None for r in rounds for c in r["candidates"]):
+        if status == "complete" and any(c["designer_ok"] is None for r in rounds for c in r["candidates"]):
             status = "budget_exhausted"  # some candidate was never requested (also after a resume)
         opt = self.history.opt
         best = None
@@ -508,7 +526,7 @@ class _Run:
             best_metrics={} if best is None else {"S_ep": best["S_ep"], "PER_ep": best["PER_ep"],
                                                   "round": opt.round_index},
             best_policy_dir=None if best is None else Path(best["policy_dir"]), rounds=rounds,
-            accounting=accounting, status=status)
+            accounting=accounting, status=status, error=error)
 
 
 _CSV_COLUMNS = ("round", "name", "executable", "screen_stage", "rlac_passed", "rlac_margin", "train_status",
@@ -552,6 +570,8 @@ def plot_rounds(result: EvolutionResult, path: Path) -> None:
     ax_p.set(xlabel="round (0 = initial)", ylabel="test PER_ep [-]", title=f"{result.method.upper()}: PER")
     for ax in (ax_s, ax_p):
         ax.xaxis.get_major_locator().set_params(integer=True)
+        # an offset axis ("+3.1e0") draws a 1e-4 difference as a tall step
+        ax.ticklabel_format(axis="y", useOffset=False)
         ax.grid(alpha=0.3)
         ax.legend(loc="best")
     fig.tight_layout()
@@ -561,6 +581,19 @@ def plot_rounds(result: EvolutionResult, path: Path) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+def best_ties(result: EvolutionResult) -> list[str]:
+    """The candidates of R_opt's round that its evaluation S_ep cannot be told from."""
+    m = result.best_metrics
+    return next((b["tied_with"] for b in result.per_round_best
+                 if b is not None and b["round"] == m.get("round") and b["name"] == result.best_name), [])
+
+
+def tied_text(names: list[str]) -> str:
+    """Says that R_i* was picked among candidates the evaluation cannot tell apart."""
+    return (f"tied with {', '.join(names)}: evaluation S_ep within {TIE_S_EP:g} bit/s/Hz, which the test episodes "
+            "cannot tell apart; R_opt is merely the higher of them")
+
+
 def render_report(result: EvolutionResult) -> str:
     """A Markdown summary of a run: accounting, R_opt and the best reward per round."""
     a = result.accounting
@@ -568,8 +601,9 @@ def render_report(result: EvolutionResult) -> str:
     def pct(x: float | None) -> str:
         return "n/a" if x is None else f"{100 * x:.1f}%"
 
+    status = result.status if result.error is None else f"{result.status}: {result.error}"
     lines = [f"# {result.method.upper()} reward evolution", "",
-             f"- designer: {a['designer']}", f"- status: {result.status}",
+             f"- designer: {a['designer']}", f"- status: {status}",
              f"- LLM queries: {a['llm_queries']} (replies {a['replies']})",
              f"- tokens: {a['prompt_tokens']} prompt + {a['completion_tokens']} completion = {a['total_tokens']}",
              f"- executability rate: {pct(a['executability_rate'])} ({a['executable']}/{a['generated']})",
@@ -584,7 +618,11 @@ def render_report(result: EvolutionResult) -> str:
     if result.best_code is not None:
         m = result.best_metrics
         lines += [f"## R_opt = {result.best_name} (round {m['round']}; S_ep {m['S_ep']:.4g}, PER_ep {m['PER_ep']:.4g})",
-                  "", f"policy: `{result.best_policy_dir}`", "", "```python", result.best_code.rstrip(), "```", ""]
+                  ""]
+        tied = best_ties(result)
+        if tied:
+            lines += [tied_text(tied), ""]
+        lines += [f"policy: `{result.best_policy_dir}`", "", "```python", result.best_code.rstrip(), "```", ""]
     for r in result.rounds:
         lines += [f"## Round {r['round']}", ""]
         if r["best"] is not None:
@@ -606,7 +644,7 @@ def render_report(result: EvolutionResult) -> str:
 
 
 def _start(config: LereConfig, out: Path, seed: int, resume: bool, designer: Designer | None, progress: bool,
-           trainer: str, method: str, bank: EpisodeBank | None) -> EvolutionResult:
+           trainer: str, method: str, bank: EpisodeBank | None, device: str) -> EvolutionResult:
     if config.evolution.method != method:
         config = dataclasses.replace(config, evolution=dataclasses.replace(config.evolution, method=method))
     out = Path(out)
@@ -640,25 +678,30 @@ def _start(config: LereConfig, out: Path, seed: int, resume: bool, designer: Des
     if not (out / "config.toml").is_file():
         save_config(config, out / "config.toml")
     run = _Run(config=config, out=out, seed=seed, designer=designer, budget=budget, progress=progress,
-               trainer=trainer, bank=bank, wall_before=wall_before)
+               trainer=trainer, device=device, bank=bank, wall_before=wall_before)
     run.save_run_json("running")
-    return run.run()
+    try:
+        return run.run()
+    except KeyboardInterrupt:
+        run.save_run_json("interrupted")  # every finished step is on disk; --resume continues from there
+        raise
 
 
 def run_lere(config: LereConfig, out: str | Path, seed: int = 0, resume: bool = False,
              designer: Designer | None = None, progress: bool = True, *, trainer: str = DEFAULT_TRAINER,
-             bank: EpisodeBank | None = None) -> EvolutionResult:
+             bank: EpisodeBank | None = None, device: str = "cpu") -> EvolutionResult:
     """LERE (Algorithm 2): I = ``evolution.iterations`` rounds after the initial one, C = ``candidates``.
 
     ``designer`` overrides ``config.evolution.designer``; ``trainer`` ("module:function") replaces
-    MADDPG (tests); ``bank`` replaces the collected RLAC bank. The ablation switches are
+    MADDPG (tests); ``bank`` replaces the collected RLAC bank; ``device`` is the torch device candidates
+    train on (not part of the run: a resume may change it). The ablation switches are
     ``config.evolution.macro / micro / logic / context``.
     """
-    return _start(config, Path(out), seed, resume, designer, progress, trainer, "lere", bank)
+    return _start(config, Path(out), seed, resume, designer, progress, trainer, "lere", bank, device)
 
 
 def run_eureka(config: LereConfig, out: str | Path, seed: int = 0, resume: bool = False,
                designer: Designer | None = None, progress: bool = True, *,
-               trainer: str = DEFAULT_TRAINER) -> EvolutionResult:
+               trainer: str = DEFAULT_TRAINER, device: str = "cpu") -> EvolutionResult:
     """The EUREKA baseline: ``eureka_candidates`` (16) per round over 1 + ``eureka_iterations`` (5) rounds."""
-    return _start(config, Path(out), seed, resume, designer, progress, trainer, "eureka", None)
+    return _start(config, Path(out), seed, resume, designer, progress, trainer, "eureka", None, device)

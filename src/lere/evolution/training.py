@@ -74,7 +74,8 @@ def train_candidate(job: TrainJob) -> dict[str, Any]:
     if train_dir.is_dir() and not (train_dir / "run.json").is_file():
         shutil.rmtree(train_dir)  # killed before the trainer's first run.json: nothing to resume from
     result = train(job.config, DiagnosticReward(reward), motion=job.motion, episodes=job.episodes, seed=job.seed,
-                   out=train_dir, resume=(train_dir / "run.json").is_file(), progress=False, threads=1)
+                   out=train_dir, resume=(train_dir / "run.json").is_file(), progress=False, threads=1,
+                   device=job.device)
     ev = evaluate(result.agent.policy(), job.config.scenario, motion=job.motion, episodes=job.eval_episodes,
                   seed=job.eval_seed, keep_records=True, reward=reward)
     paths = []

@@ -32,12 +32,12 @@ def _with_antennas(scenario: ScenarioConfig, n: int | None) -> ScenarioConfig:
 def assess(run_dir: str | Path | None = None, policy: str | None = None, config: LereConfig | None = None,
            motions: Sequence[str] = MOTIONS, episodes: int = 10, test_seed: int = 10_000, policy_seed: int = 0,
            antennas: int | None = None, realizations: int | None = None, out: str | Path | None = None,
-           progress: bool = False) -> dict[str, Any]:
+           progress: bool = False, device: str = "cpu") -> dict[str, Any]:
     """Evaluate a run (``run_dir``) or a named baseline (``policy``) under each motion in ``motions``.
 
     Writes ``results_N<n>.json`` and ``trajectory_<motion>_N<n>.png`` (first test episode, targets vs
     realized) into ``out`` (default ``<run_dir>/eval``; required for a baseline) and returns the
-    results dict.
+    results dict. ``device``: where a run's policy network runs (baselines need none).
     """
     if (run_dir is None) == (policy is None):
         raise ValueError("give exactly one of run_dir (a trained run) or policy (a baseline name)")
@@ -48,7 +48,7 @@ def assess(run_dir: str | Path | None = None, policy: str | None = None, config:
     if run_dir is not None:
         if config is not None:
             raise ValueError("config: a run is evaluated with its own stored config; do not pass one")
-        cfg, agent, meta = load_run(run_dir)
+        cfg, agent, meta = load_run(run_dir, device=device)
         trained_n = cfg.scenario.radio.n_antennas
         if antennas is not None and antennas != trained_n:
             raise ValueError(f"antennas={antennas}: the policy in {str(run_dir)!r} was trained at N={trained_n}; "

@@ -110,9 +110,10 @@ class EvalResult:
         return t_interval(self.PER_ep)
 
     def summary(self) -> dict[str, Any]:
-        """JSON-ready summary (an undefined interval, from one episode, is null)."""
+        """JSON-ready summary (an undefined interval, from one episode, is null; a lower bound below 0 is
+        clipped to 0, since S_ep and PER_ep are non-negative: a t-interval from few episodes can reach below)."""
         def ci(pair: tuple[float, float]) -> list[float] | None:
-            return None if math.isnan(pair[0]) else [pair[0], pair[1]]
+            return None if math.isnan(pair[0]) else [max(0.0, pair[0]), pair[1]]
 
         return {"policy": self.policy, "motion": self.motion, "episodes": len(self.seeds),
                 "seeds": list(self.seeds), "n_antennas": self.n_antennas, "realizations": self.realizations,

@@ -55,6 +55,7 @@ def plot_learning_curve(history: Sequence[Mapping[str, Any]], path: str | os.Pat
             ex = [e["episode"] for e in evaluations]
             ax.plot(ex, [e[f"{key}_mean"] for e in evaluations], "o-", color="C3", ms=4, label="test seeds")
         ax.set_xlabel("episode")
+        ax.xaxis.get_major_locator().set_params(integer=True)  # no "1.5 episodes" ticks on short runs
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)

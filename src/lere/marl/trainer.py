@@ -152,6 +152,13 @@ def _prepare_run_dir(out: Path, force: bool) -> None:
     out.mkdir(parents=True, exist_ok=True)
 
 
+def _mark_run(run_dir: Path, status: str, **extra: Any) -> None:
+    """Set run.json's status after the loop ended abnormally; the rest of it (episodes_done) still
+    describes the last checkpoint, which is what a resume starts from."""
+    meta = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))
+    atomic_write_json(run_dir / "run.json", {**meta, "status": status, **extra})
+
+
 def _read_run_json(run_dir: Path) -> dict[str, Any]:
     path = run_dir / "run.json"
     if not path.is_file():
@@ -214,13 +221,16 @@ def _finite(obj: Any) -> Any:
     return obj
 
 
-def _tensorboard(run_dir: Path | None) -> Any:
+def _tensorboard(run_dir: Path | None, announce: bool) -> Any:
     if run_dir is None:
         return None
     try:
         from torch.utils.tensorboard import SummaryWriter
     except ImportError:
-        log.info("tensorboard is not installed (extra [tb]): skipping TensorBoard events; CSV/JSONL are written")
+        # a warning when a person watches (progress on), so that one who expects tb/ learns why it is
+        # missing; evolution workers train quietly and would repeat it once per candidate
+        log.log(logging.WARNING if announce else logging.INFO, "tensorboard is not installed (pip install 'lere[tb]'): no TensorBoard events in tb/; "
+                    "metrics.csv and metrics.jsonl are written")
         return None
     return SummaryWriter(log_dir=str(run_dir / "tb"))
 
@@ -385,7 +395,7 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
             if source is not None:
                 atomic_write_text(run_dir / "reward.py", source)
         atomic_write_json(run_dir / "run.json", run_meta)
-    tb = _tensorboard(run_dir)
+    tb = _tensorboard(run_dir, announce=progress)
 
     from tqdm import tqdm
 
@@ -429,6 +439,14 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
             if stop:
                 stopped = True
                 break
+    except KeyboardInterrupt:
+        if run_dir is not None:
+            _mark_run(run_dir, "interrupted", interrupted_in=len(history) + 1)
+        raise
+    except Exception as exc:
+        if run_dir is not None:
+            _mark_run(run_dir, "failed", error=f"{type(exc).__name__}: {exc}", failed_in=len(history) + 1)
+        raise
     finally:
         bar.close()
         if tb is not None:

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from lere.rewards.context import RewardContext
-from lere.rewards.screening import RewardRejected, check_terms, exec_restricted
+from lere.rewards.screening import RewardRejected, check_accumulation, check_terms, exec_restricted
 
 
 class _TimeLimit(BaseException):
@@ -81,7 +81,7 @@ def _run(payload: dict[str, Any]) -> dict[str, Any]:
                 g = global_fn(ctx)
                 loc = local_fn(ctx)
             try:
-                check_terms(g, loc, weights, ctx.M)
+                check_accumulation(*check_terms(g, loc, weights, ctx.M), weights)
             except RewardRejected as exc:
                 return {"ok": False, "stage": "output", "reason": f"check record {i}: {exc.reason}", "line": None}
     except _TimeLimit:

@@ -3,12 +3,20 @@
 A :class:`HybridReward` wraps screened reward code (see :func:`lere.rewards.load_reward`): the code
 returns the component values, the engine applies the weights, so feedback (macro, micro, RLAC) sees
 each term separately.
+
+Every evaluation of the reward code runs under a wall-clock limit (:data:`STEP_TIME_LIMIT_S`, a
+SIGALRM timer, in the main thread): screening runs the code on a few records only, so code that
+loops after many calls (a call counter in a module-level list) passes it and would hang training.
 """
 
 from __future__ import annotations
 
+import signal
+import threading
+import time
 import traceback
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
@@ -19,13 +27,47 @@ from lere.env.record import EpisodeRecord, StepRecord
 from lere.rewards.context import RewardContext
 from lere.rewards.screening import RewardRejected, check_terms, exec_restricted, screen_static
 
-__all__ = ["HybridReward", "RewardBreakdown", "EpisodeScores", "RewardEvaluationError"]
+__all__ = ["HybridReward", "RewardBreakdown", "EpisodeScores", "RewardEvaluationError", "STEP_TIME_LIMIT_S"]
 
 Weights = Mapping[str, Mapping[str, float]]
 
+STEP_TIME_LIMIT_S = 5.0
+"""wall-clock limit of one step's reward evaluation [s]; the built-in rewards take well under 1 ms"""
+
 
 class RewardEvaluationError(ValueError):
-    """A loaded reward raised or returned invalid values on a record it had not been screened on."""
+    """A loaded reward raised, returned invalid values or overran :data:`STEP_TIME_LIMIT_S` on a record it
+    had not been screened on."""
+
+
+class _StepTimeLimit(BaseException):
+    """Raised by the step timer; not an Exception, so reward code (which may not name BaseException) cannot
+    swallow it."""
+
+
+def _on_step_alarm(signum: int, frame: Any) -> None:
+    raise _StepTimeLimit
+
+
+@contextmanager
+def _step_time_limit(seconds: float) -> Iterator[None]:
+    """Raise :class:`_StepTimeLimit` in the block after ``seconds``; an outer SIGALRM timer (pytest-timeout's)
+    is put back with its remaining time. Signals reach only the main thread, and a handler installed from C
+    (``getsignal`` None) cannot be restored: no limit there."""
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGALRM) is None:
+        yield
+        return
+    previous = signal.signal(signal.SIGALRM, _on_step_alarm)
+    outer_delay, outer_interval = signal.setitimer(signal.ITIMER_REAL, seconds)
+    started = time.monotonic()
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, previous)
+        if outer_delay > 0.0:
+            left = outer_delay - (time.monotonic() - started)
+            signal.setitimer(signal.ITIMER_REAL, max(left, 1e-6), outer_interval)
 
 
 @dataclass(frozen=True)
@@ -115,7 +157,9 @@ class HybridReward:
     def _scores(self, ctx: RewardContext) -> tuple[np.ndarray, dict[str, float], dict[str, np.ndarray]]:
         """(total (M,), global terms, local terms) of one step; RewardEvaluationError on bad code or values."""
         try:
-            g, loc = check_terms(self._global_fn(ctx), self._local_fn(ctx), self._weights, ctx.M, finite=False)
+            with _step_time_limit(STEP_TIME_LIMIT_S):
+                global_out, local_out = self._global_fn(ctx), self._local_fn(ctx)
+            g, loc = check_terms(global_out, local_out, self._weights, ctx.M, finite=False)
             # Eq. (hybrid template): r_m = sum_i wg_i G_i + sum_j wl_j L_jm
             shared = 0.0
             for k, w in self._wg:
@@ -127,6 +171,10 @@ class HybridReward:
             if not np.isfinite(total).all():
                 check_terms(g, loc, self._weights, ctx.M)  # names the non-finite component
                 raise RewardRejected("output", f"the weighted total overflows: {total.tolist()}")
+        except _StepTimeLimit:
+            raise RewardEvaluationError(f"reward {self._name!r} at slot t={ctx.t}: did not return within "
+                                        f"{STEP_TIME_LIMIT_S:g} s and was stopped (does it loop after some "
+                                        "number of calls?)") from None
         except RewardRejected as exc:
             raise RewardEvaluationError(f"reward {self._name!r} at slot t={ctx.t}: {exc.reason}") from None
         except Exception as exc:  # generated code may fail on a record screening never showed it

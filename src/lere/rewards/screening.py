@@ -2,9 +2,10 @@
 
 Stages (the ``stage`` of :class:`RewardRejected`): ``extract`` (markdown fences, size), ``syntax``
 (``ast.parse``), ``static`` (allow-listed imports, names, attributes and statements), ``weights`` (a
-literal ``WEIGHTS`` with finite values), ``signature`` (``global_terms(ctx)`` / ``local_terms(ctx)``),
-then, in a child process (:mod:`lere.rewards._child`), ``runtime``, ``timeout``, ``memory`` and
-``output`` (keys matching the weights, finite floats and (M,) arrays).
+literal ``WEIGHTS`` with finite values of magnitude at most :data:`MAX_WEIGHT`), ``signature``
+(``global_terms(ctx)`` / ``local_terms(ctx)``), then, in a child process (:mod:`lere.rewards._child`),
+``runtime``, ``timeout``, ``memory`` and ``output`` (keys matching the weights, finite floats and (M,)
+arrays, and weighted rewards that stay finite summed over :data:`RETURN_STEPS` steps and squared).
 
 The static rules are what make the restricted in-process execution safe: no name or attribute that
 starts with ``_`` (so no ``__class__`` walk, no ``ctx._ctx``), no ``eval``/``exec``/``open``/``getattr``
@@ -29,13 +30,19 @@ from typing import Any
 import numpy as np
 
 __all__ = ["RewardRejected", "STAGES", "ScreenedCode", "extract_code", "screen_static", "exec_restricted",
-           "check_terms", "MAX_CODE_CHARS", "MAX_TERMS"]
+           "check_terms", "check_accumulation", "MAX_CODE_CHARS", "MAX_TERMS", "MAX_WEIGHT", "RETURN_STEPS"]
 
 STAGES = ("extract", "syntax", "static", "weights", "signature", "runtime", "timeout", "memory", "output")
 MAX_CODE_CHARS = 50_000
 """longest reward code accepted (characters)"""
 MAX_TERMS = 32
 """most global + local terms a reward may declare"""
+MAX_WEIGHT = 1e6
+"""largest weight magnitude |w| accepted; the built-in rewards' weights are below 10, and a weight of
+1e300 keeps each step finite while an episode's return and the critic's squared TD error overflow"""
+RETURN_STEPS = 1_000_000
+"""steps a check record's reward is summed over (an episode's return; the horizon 1/(1 - gamma) of
+gamma = 0.999999) before squaring (the critic's TD error); both must stay finite"""
 
 ALLOWED_MODULES = frozenset({"numpy", "math"})
 FORBIDDEN_NAMES = frozenset({
@@ -178,6 +185,9 @@ def _literal_weights(node: ast.Assign) -> dict[str, dict[str, float]]:
                 raise RewardRejected("weights", f"WEIGHTS['{part}'] key {name!r} must be an identifier string", line)
             if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w):
                 raise RewardRejected("weights", f"WEIGHTS['{part}']['{name}'] = {w!r} must be a finite number", line)
+            if abs(w) > MAX_WEIGHT:
+                raise RewardRejected("weights", f"WEIGHTS['{part}']['{name}'] = {w!r} is outside the allowed "
+                                                f"range [-{MAX_WEIGHT:g}, {MAX_WEIGHT:g}]", line)
             out[part][name] = float(w)
     both = sorted(set(out["global"]) & set(out["local"]))
     if both:
@@ -313,6 +323,20 @@ def check_terms(global_out: Any, local_out: Any, weights: Mapping[str, Mapping[s
             raise RewardRejected("output", f"local term '{name}' has non-finite entries {arr.tolist()}")
         loc[name] = arr
     return g, loc
+
+
+def check_accumulation(global_terms: Mapping[str, float], local_terms: Mapping[str, np.ndarray],
+                       weights: Mapping[str, Mapping[str, float]]) -> None:
+    """Raise :class:`RewardRejected` (stage ``output``) when one step's weighted reward, summed over
+    :data:`RETURN_STEPS` steps and squared, is not finite (the terms are already checked finite)."""
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is the verdict, not a warning
+        total = sum(weights["global"][k] * v for k, v in global_terms.items()) + sum(
+            (weights["local"][k] * v for k, v in local_terms.items()), np.zeros(1))
+        peak = float(np.max(np.abs(total)))
+    accumulated = peak * RETURN_STEPS  # Python floats overflow to inf here, without an exception
+    if not math.isfinite(accumulated * accumulated):
+        raise RewardRejected("output", f"the weighted reward reaches {peak:.3g}; summed over {RETURN_STEPS} steps "
+                                       "(an episode's return) and squared (the critic's TD error) it overflows")
 
 
 def _as_local(name: str, value: Any, n_uavs: int) -> np.ndarray:
