@@ -373,3 +373,53 @@ def test_cli_smoke_preset_resumes_after_a_kill_mid_training(tmp_path):
     assert main(["evolve", "--resume", str(out), "--quiet"]) == 0
     res = load_result(out)
     assert res.accounting["trained"] == 4 and res.best_code is not None
+
+
+def _closed_port_url() -> str:
+    import socket
+
+    with socket.socket() as s:  # a port nobody listens on once the socket is closed
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    return f"http://127.0.0.1:{port}/v1"
+
+
+def test_dead_endpoint_fails_the_run_counts_no_queries_and_resume_asks_again(tmp_path, bank, monkeypatch):
+    from test_evolution_designer import ChatServer
+
+    monkeypatch.setenv("OPENAI_API_KEY", "test-key")
+    out = tmp_path / "dead"
+    cfg = tiny_config(designer="openai", base_url=_closed_port_url(), model="local", max_retries=1,
+                      retry_backoff=0.0, request_timeout=5.0, iterations=0)
+    res = run_lere(cfg, out, seed=0, progress=False, trainer=SELECTION_TRAINER, bank=bank)
+    assert res.status == "failed" and "never answered" in res.error and "APIConnectionError" in res.error
+    assert res.accounting["llm_queries"] == 0 and json.loads((out / "budget.json").read_text())["queries"] == 0
+    assert json.loads((out / "run.json").read_text())["status"] == "failed"
+    assert "- status: failed: the designer's endpoint never answered" in (out / "report.md").read_text()
+    assert not (out / "rounds" / "r0" / "c0" / "reply.json").exists()
+    assert len(list((out / "llm").glob("request_*.json"))) == 2  # both attempts logged, neither charged
+    # the server comes up (same config, so the stored base_url must point at it: rewrite it as a user would)
+    with ChatServer(["good", "good"]) as server:
+        text = (out / "config.toml").read_text().replace(cfg.evolution.base_url, server.url)
+        (out / "config.toml").write_text(text)
+        cfg2 = tiny_config(designer="openai", base_url=server.url, model="local", max_retries=1,
+                           retry_backoff=0.0, request_timeout=5.0, iterations=0)
+        again = run_lere(cfg2, out, seed=0, resume=True, progress=False, trainer=SELECTION_TRAINER, bank=bank)
+    assert again.status == "complete" and again.error is None and len(server.requests) == 2
+    assert again.accounting["llm_queries"] == 2 and again.best_code is not None
+
+
+def test_near_equal_candidates_are_reported_as_tied(tmp_path):
+    from lere.evolution.loop import EvolutionResult, render_report
+
+    best = {"round": 0, "complete": True, "counts": {}, "entry": {"feedback": {}}, "candidates": [],
+            "best": {"name": "a", "code": "x = 1\n", "S_ep": 3.10004, "PER_ep": 0.1, "policy_dir": "p",
+                     "tied_with": ["b"]}}
+    res = EvolutionResult(method="lere", out=tmp_path, designer="offline", is_llm=False, best_name="a",
+                          best_code="x = 1\n", best_metrics={"S_ep": 3.10004, "PER_ep": 0.1, "round": 0},
+                          best_policy_dir=tmp_path, rounds=[best],
+                          accounting={"designer": "offline", "llm_queries": 0, "replies": 0, "prompt_tokens": 0,
+                                      "completion_tokens": 0, "total_tokens": 0, "executability_rate": None,
+                                      "executable": 0, "generated": 0, "rlac_pass_rate": None, "rlac_passed": 0,
+                                      "rlac_checked": 0, "trained": 2, "wall_s": 1.0})
+    assert "tied with b: evaluation S_ep within 0.001 bit/s/Hz" in render_report(res)

@@ -277,8 +277,9 @@ def test_cli_train_resume_and_evaluate(tmp_path, capsys):
     res = json.loads((out / "eval" / "results_N6.json").read_text())
     assert set(res["results"]) == {"fm", "im"} and res["matched"] == "im"
     assert (out / "eval" / "trajectory_fm_N6.png").is_file()
-    assert main(["evaluate", str(out), "--antennas", "8"]) == 2
+    assert main(["evaluate", str(out), "--antennas", "8", "--force"]) == 2
     assert "train one policy per N" in capsys.readouterr().err
+    assert (out / "eval" / "results_N6.json").is_file()  # a failed --force evaluation removes nothing
     base = tmp_path / "kmeans"
     assert main(["evaluate", "--policy", "kmeans-ppa", "--motion", "im", "--episodes", "1", "--realizations", "8",
                  "--antennas", "4", "--out", str(base), "--no-progress"]) == 0
@@ -287,7 +288,7 @@ def test_cli_train_resume_and_evaluate(tmp_path, capsys):
 
 def test_cli_bad_input(tmp_path, capsys):
     assert main(["train", "--reward", "nope", "--out", str(tmp_path / "a"), "--no-progress"]) == 2
-    assert "unknown reward" in capsys.readouterr().err
+    assert "--reward 'nope' is not a named reward" in capsys.readouterr().err
     assert main(["train", "--reward-file", str(tmp_path / "missing.py"), "--out", str(tmp_path / "b")]) == 2
     assert "does not exist" in capsys.readouterr().err
     bad = tmp_path / "bad.py"

@@ -280,3 +280,37 @@ def test_arbitrary_text_never_escapes_as_another_exception(text: str) -> None:
         assert exc.stage in STAGES and exc.reason
     else:  # pragma: no cover - random text that is a valid reward would be a remarkable draw
         pytest.fail("random text was accepted as a reward")
+
+
+def _weights_reward(weights: str, value: str = "1.0") -> str:
+    return textwrap.dedent(f"""\
+        import numpy as np
+        WEIGHTS = {weights}
+
+        def global_terms(ctx):
+            return {{"se": {value}}}
+
+        def local_terms(ctx):
+            return {{"per": np.zeros(ctx.M)}}
+        """)
+
+
+@pytest.mark.parametrize("weight", ["1e300", "-1e7"])
+def test_weights_outside_the_magnitude_range_are_rejected(weight: str) -> None:
+    with pytest.raises(RewardRejected, match=r"WEIGHTS\['global'\]\['se'\] = .* is outside the allowed range "
+                                             r"\[-1e\+06, 1e\+06\]") as exc:
+        load_reward(_weights_reward(f'{{"global": {{"se": {weight}}}, "local": {{"per": -1.0}}}}'))
+    assert exc.value.stage == "weights"
+
+
+def test_the_largest_allowed_weight_loads() -> None:
+    load_reward(_weights_reward('{"global": {"se": 1e6}, "local": {"per": -1.0}}'))
+
+
+def test_a_finite_step_reward_whose_return_squared_overflows_is_rejected() -> None:
+    # 1e150 per step is finite, and so is its sum over 1e6 steps (1e156); the square (1e312) is not
+    with pytest.raises(RewardRejected, match=r"reaches 1e\+150; summed over 1000000 steps .* and squared .* "
+                                             "overflows") as exc:
+        load_reward(_weights_reward('{"global": {"se": 1.0}, "local": {"per": -1.0}}', value="1e150"))
+    assert exc.value.stage == "output"
+    load_reward(_weights_reward('{"global": {"se": 1.0}, "local": {"per": -1.0}}', value="1e140"))

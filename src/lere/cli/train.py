@@ -62,7 +62,7 @@ def _reward_file(name: str) -> object:
         raise ValueError(f"--reward-file {name!r} is empty; it must define WEIGHTS, global_terms(ctx) and "
                          "local_terms(ctx)")
     try:
-        return load_reward(text)
+        return load_reward(text, name=path.stem)  # the run, its messages and evolution reports name it so
     except RewardRejected as exc:
         raise ValueError(f"--reward-file {name!r}: {exc}") from None
 

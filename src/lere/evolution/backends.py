@@ -106,7 +106,14 @@ def run_job(job: TrainJob) -> dict[str, Any]:
     return outcome
 
 
+def _exit_on_sigterm(signum: int, frame: Any) -> None:
+    raise SystemExit(128 + signum)
+
+
 def _child(job: TrainJob, conn: Any) -> None:
+    # terminate() sends SIGTERM, whose default action skips Python's shutdown: the semaphores the worker
+    # made (tqdm's lock) would stay registered and the resource tracker would warn about leaks on exit
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
     conn.send(run_job(job))
     conn.close()
 

@@ -11,6 +11,7 @@ loops after many calls (a call counter in a module-level list) passes it and wou
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import threading
 import time
@@ -154,10 +155,12 @@ class HybridReward:
     def __repr__(self) -> str:
         return f"HybridReward({self._name!r}, global={dict(self._wg)}, local={dict(self._wl)})"
 
-    def _scores(self, ctx: RewardContext) -> tuple[np.ndarray, dict[str, float], dict[str, np.ndarray]]:
-        """(total (M,), global terms, local terms) of one step; RewardEvaluationError on bad code or values."""
+    def _scores(self, ctx: RewardContext, limit_s: float | None
+                ) -> tuple[np.ndarray, dict[str, float], dict[str, np.ndarray]]:
+        """(total (M,), global terms, local terms) of one step under a ``limit_s`` timer (None: the caller's);
+        RewardEvaluationError on bad code or values."""
         try:
-            with _step_time_limit(STEP_TIME_LIMIT_S):
+            with _step_time_limit(limit_s) if limit_s is not None else contextlib.nullcontext():
                 global_out, local_out = self._global_fn(ctx), self._local_fn(ctx)
             g, loc = check_terms(global_out, local_out, self._weights, ctx.M, finite=False)
             # Eq. (hybrid template): r_m = sum_i wg_i G_i + sum_j wl_j L_jm
@@ -173,8 +176,8 @@ class HybridReward:
                 raise RewardRejected("output", f"the weighted total overflows: {total.tolist()}")
         except _StepTimeLimit:
             raise RewardEvaluationError(f"reward {self._name!r} at slot t={ctx.t}: did not return within "
-                                        f"{STEP_TIME_LIMIT_S:g} s and was stopped (does it loop after some "
-                                        "number of calls?)") from None
+                                        f"{STEP_TIME_LIMIT_S:g} s per step and was stopped (does it loop after "
+                                        "some number of calls?)") from None
         except RewardRejected as exc:
             raise RewardEvaluationError(f"reward {self._name!r} at slot t={ctx.t}: {exc.reason}") from None
         except Exception as exc:  # generated code may fail on a record screening never showed it
@@ -186,7 +189,7 @@ class HybridReward:
 
     def evaluate(self, record: StepRecord) -> RewardBreakdown:
         """Score one step: r_m for every UAV and each component (raises RewardEvaluationError on bad values)."""
-        total, g, loc = self._scores(RewardContext.from_record(record))
+        total, g, loc = self._scores(RewardContext.from_record(record), STEP_TIME_LIMIT_S)
         total.setflags(write=False)
         return RewardBreakdown(total=total, global_terms=g, local_terms=loc, weights=self._weights)
 
@@ -199,12 +202,18 @@ class HybridReward:
         rewards = np.empty((n_slots, n_uavs))
         gl = {k: np.empty(n_slots) for k, _ in self._wg}
         lo = {k: np.empty((n_slots, n_uavs)) for k, _ in self._wl}
-        for t in range(n_slots):
-            rewards[t], g, loc = self._scores(RewardContext.from_episode_arrays(episode.arrays, t))
-            for k in gl:
-                gl[k][t] = g[k]
-            for k in lo:
-                lo[k][t] = loc[k]
+        # one timer for the whole episode: arming it per slot would cost more than many rewards take
+        try:
+            with _step_time_limit(STEP_TIME_LIMIT_S * n_slots):
+                for t in range(n_slots):
+                    rewards[t], g, loc = self._scores(RewardContext.from_episode_arrays(episode.arrays, t), None)
+                    for k in gl:
+                        gl[k][t] = g[k]
+                    for k in lo:
+                        lo[k][t] = loc[k]
+        except _StepTimeLimit:  # fired between two slots' reward calls
+            raise RewardEvaluationError(f"reward {self._name!r}: scoring {n_slots} slots took more than "
+                                        f"{STEP_TIME_LIMIT_S:g} s per step and was stopped") from None
         return EpisodeScores(rewards=rewards, global_terms=gl, local_terms=lo, weights=self._weights)
 
     def episode_return(self, episode: EpisodeRecord) -> float:

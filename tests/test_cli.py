@@ -1,0 +1,314 @@
+"""The command line as a user meets it: help, Ctrl-C, overwrites, flag names in messages, reward files."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import stat
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import lere
+from lere.cli import main
+
+SRC = str(Path(lere.__file__).resolve().parents[1])
+
+HANG_AFTER_20_CALLS = """
+import numpy as np
+
+WEIGHTS = {"global": {"se": 1.0}, "local": {"per": -1.0}}
+CALLS = [0]
+
+
+def global_terms(ctx):
+    CALLS[0] += 1
+    while CALLS[0] > 20:  # passes screening (8 check records), then hangs training
+        CALLS[0] += 1
+    return {"se": float(np.sum(ctx.se))}
+
+
+def local_terms(ctx):
+    return {"per": np.zeros(ctx.M)}
+"""
+
+
+def lere_cmd(*args: str, **kwargs) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": SRC}
+    return subprocess.run([sys.executable, "-m", "lere", *args], capture_output=True, text=True, env=env,
+                          timeout=kwargs.pop("timeout", 120), **kwargs)
+
+
+def popen(*args: str, cwd: Path) -> subprocess.Popen:
+    # a session of its own, so that the test can send SIGINT to the whole group, as a terminal's Ctrl-C does
+    return subprocess.Popen([sys.executable, "-m", "lere", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env={**os.environ, "PYTHONPATH": SRC}, cwd=cwd, start_new_session=True)
+
+
+def wait_for(predicate, timeout: float, proc: subprocess.Popen) -> None:
+    deadline = time.time() + timeout
+    while not predicate():
+        if proc.poll() is not None:
+            pytest.fail(f"the command ended early ({proc.returncode}): {proc.stderr.read()}")
+        if time.time() > deadline:
+            os.killpg(proc.pid, signal.SIGKILL)
+            pytest.fail("the command did not get far enough in time")
+        time.sleep(0.2)
+
+
+def group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+# ---- 1. help ---------------------------------------------------------------------------------------
+@pytest.mark.parametrize("args, rc", [(["--help"], 0), (["-h"], 0), ([], 2)])
+def test_top_level_help_lists_the_commands(args, rc):
+    res = lere_cmd(*args)
+    assert res.returncode == rc, res.stderr
+    assert "Traceback" not in res.stderr
+    for command in ("flight-errors", "train", "evaluate", "evolve", "reproduce", "bench"):
+        assert command in res.stdout
+    assert "95 % CI" in res.stdout  # evaluate's summary line, with its '%', reaches the help intact
+
+
+@pytest.mark.parametrize("command", ["flight-errors", "train", "evaluate", "evolve", "reproduce", "bench"])
+def test_every_command_has_help_with_the_shared_flags(command, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([command, "--help"])
+    assert exc.value.code == 0
+    text = capsys.readouterr().out
+    for flag in ("--config", "--out", "--seed", "--no-progress"):
+        assert flag in text, (command, flag)
+
+
+# ---- 2. Ctrl-C ---------------------------------------------------------------------------------------
+def test_ctrl_c_in_train_is_one_line_exit_130_and_resumable(tmp_path):
+    out = tmp_path / "run"
+    proc = popen("train", "--preset", "smoke", "--episodes", "100000", "--out", str(out), "--no-progress",
+                 cwd=tmp_path)
+    wait_for(lambda: (out / "run.json").is_file()
+             and json.loads((out / "run.json").read_text()).get("episodes_done", 0) >= 1, 300, proc)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "interrupted"
+    assert f"the checkpoint holds {meta['episodes_done']} episode(s)" in err
+    assert f"resume with `lere train --resume {out}`" in err
+    res = lere_cmd("train", "--resume", str(out), "--episodes", str(meta["episodes_done"] + 1), "--no-progress",
+                   timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert json.loads((out / "run.json").read_text())["status"] == "complete"
+
+
+def test_ctrl_c_in_evolve_stops_the_workers_quietly_and_is_resumable(tmp_path):
+    out = tmp_path / "evo"
+    proc = popen("evolve", "--preset", "smoke", "--out", str(out), "--no-progress", "--workers", "2",
+                 "--train-episodes", "1000", cwd=tmp_path)
+    # interrupt while candidates train in worker processes
+    wait_for(lambda: any((out / "rounds" / "r0").glob("c*/job/train/run.json")), 480, proc)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    assert err.strip().splitlines()[-1] == (f"lere evolve: interrupted; finished steps are kept: resume with "
+                                            f"`lere evolve --resume {out}`")
+    assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
+    deadline = time.time() + 20
+    while group_alive(proc.pid) and time.time() < deadline:  # the workers were terminated with the parent
+        time.sleep(0.2)
+    assert not group_alive(proc.pid)
+
+
+# ---- 3. a dead LLM endpoint --------------------------------------------------------------------------
+def test_evolve_with_a_dead_endpoint_fails_with_exit_1(tmp_path):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        url = f"http://127.0.0.1:{s.getsockname()[1]}/v1"
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[evolution]\nmax_retries = 1\nretry_backoff = 0.0\n")
+    out = tmp_path / "evo"
+    res = lere_cmd("evolve", "--method", "eureka", "--preset", "smoke", "--base-url", url, "--config", str(cfg),
+                   "--out", str(out), "--no-progress", timeout=300)
+    assert res.returncode == 1, res.stderr
+    assert "EUREKA evolution (openai): failed" in res.stdout and "queries 0," in res.stdout
+    assert "lere evolve: failed: the designer's endpoint never answered in round 0" in res.stderr
+    assert "APIConnectionError" in res.stderr and f"`lere evolve --resume {out}`" in res.stderr
+    assert json.loads((out / "run.json").read_text())["status"] == "failed"
+
+
+# ---- 4. overwrites ------------------------------------------------------------------------------------
+def test_evaluate_refuses_an_earlier_evaluation_unless_force(tmp_path, capsys):
+    out = tmp_path / "ev"
+    base = ["evaluate", "--policy", "hover", "--episodes", "1", "--realizations", "8", "--antennas", "2",
+            "--no-progress", "--out", str(out)]
+    assert main([*base, "--motion", "fm"]) == 0
+    assert f"results: {out / 'results_N2.json'}" in capsys.readouterr().out
+    assert main([*base, "--motion", "im"]) == 2
+    assert "already holds an evaluation (results_N2.json and 1 more)" in capsys.readouterr().err
+    assert main(["evaluate", "--policy", "random", *base[3:], "--motion", "fm"]) == 2  # another policy too
+    assert json.loads((out / "results_N2.json").read_text())["policy"] == "hover"
+    assert main([*base, "--motion", "im", "--force"]) == 0
+    assert set(json.loads((out / "results_N2.json").read_text())["results"]) == {"im"}
+    assert not (out / "trajectory_fm_N2.png").exists()  # no plot outlives its results
+    assert (out / "trajectory_im_N2.png").is_file()
+
+
+def test_flight_errors_refuses_an_earlier_study_and_a_run_directory(tmp_path, capsys):
+    study = tmp_path / "fe"
+    study.mkdir()
+    (study / "summary.txt").write_text("an earlier study\n")
+    assert main(["flight-errors", "--preset", "smoke", "--out", str(study), "--no-progress"]) == 2
+    assert "already holds files; the study would overwrite them" in capsys.readouterr().err
+    assert (study / "summary.txt").read_text() == "an earlier study\n"
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "run.json").write_text("{}")
+    assert main(["flight-errors", "--preset", "smoke", "--out", str(run), "--force"]) == 2
+    assert "holds a training or evolution run" in capsys.readouterr().err
+
+
+# ---- 5. a reward that hangs after screening ---------------------------------------------------------------
+def test_a_reward_that_hangs_in_training_fails_the_run_naming_the_reward(tmp_path, monkeypatch, capsys):
+    from lere.rewards import hybrid
+
+    monkeypatch.setattr(hybrid, "STEP_TIME_LIMIT_S", 0.5)
+    reward = tmp_path / "hang.py"
+    reward.write_text(HANG_AFTER_20_CALLS)
+    out = tmp_path / "run"
+    started = time.time()
+    assert main(["train", "--reward-file", str(reward), "--preset", "smoke", "--out", str(out),
+                 "--no-progress"]) == 2
+    assert time.time() - started < 120
+    err = capsys.readouterr().err
+    assert "reward 'hang' at slot t=" in err and "did not return within 0.5 s per step and was stopped" in err
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "failed" and "reward 'hang'" in meta["error"]
+
+
+# ---- 6. --resume with --seed -----------------------------------------------------------------------------
+@pytest.mark.parametrize("command", ["train", "evolve"])
+def test_resume_rejects_a_seed(command, tmp_path, capsys):
+    assert main([command, "--resume", str(tmp_path), "--seed", "5"]) == 2
+    assert "drop --seed" in capsys.readouterr().err
+
+
+# ---- 7. consistent flags ---------------------------------------------------------------------------------
+def test_version_and_python_dash_m():
+    res = lere_cmd("--version")
+    assert res.returncode == 0 and res.stdout.strip() == f"lere {lere.__version__}"
+
+
+def test_evolve_quiet_is_no_progress_and_bench_explains_config_and_seed(tmp_path, capsys):
+    from lere.cli import build_parser
+
+    args = build_parser("evolve").parse_args(["evolve", "--quiet"])
+    assert args.no_progress is True
+    assert main(["bench", "flight", "--seed", "3"]) == 2
+    assert "--seed: the benchmarks time fixed cases" in capsys.readouterr().err
+
+
+# ---- 8. messages in command-line words --------------------------------------------------------------------
+def test_messages_name_flags_not_api_arguments(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "run.json").write_text("{}")
+    assert main(["train", "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "add --force to replace it" in err and f"`lere train --resume {out}`" in err and "force=True" not in err
+    assert main(["train", "--threads", "0", "--out", str(tmp_path / "t")]) == 2
+    assert "--threads must be >= 1, got 0" in capsys.readouterr().err
+    assert main(["train", "--device", "tpu", "--out", str(tmp_path / "t")]) == 2
+    assert "--device must be cpu, cuda or cuda:INDEX, got 'tpu'" in capsys.readouterr().err
+    evo = tmp_path / "evo"
+    evo.mkdir()
+    (evo / "run.json").write_text("{}")
+    assert main(["evolve", "--out", str(evo)]) == 2
+    err = capsys.readouterr().err
+    assert f"`lere evolve --resume {evo}`" in err and "resume=True" not in err
+
+
+def test_unbounded_range_is_written_open():
+    from lere.config import ConfigError, RadioParams
+
+    with pytest.raises(ConfigError, match=r"must be finite; allowed range \(0\.0, inf\)$"):
+        RadioParams(max_power=float("inf"))
+
+
+# ---- 9. reward-file errors ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("kind, message", [
+    ("empty", "is empty; it must define WEIGHTS"),
+    ("directory", "is a directory; give a reward code file"),
+    ("binary", "is not UTF-8 text (byte 0)"),
+    ("one_line", "reward rejected at stage 'weights'"),
+])
+def test_reward_file_errors_name_the_file(kind, message, tmp_path, capsys):
+    path = tmp_path / "r.py"
+    if kind == "directory":
+        path.mkdir()
+    elif kind == "binary":
+        path.write_bytes(b"\xff\xfe\x00binary")
+    else:
+        path.write_text({"empty": "  \n", "one_line": "x = 1"}[kind])
+    assert main(["train", "--reward-file", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert f"--reward-file {str(path)!r}" in err and message in err
+    assert not (tmp_path / "o").exists()
+
+
+# ---- 10. file permissions ---------------------------------------------------------------------------------
+def test_atomic_writes_honour_the_umask(tmp_path):
+    from lere.io import atomic_write_text
+
+    old = os.umask(0o022)
+    try:
+        atomic_write_text(tmp_path / "a.txt", "x")
+        os.umask(0o077)
+        atomic_write_text(tmp_path / "b.txt", "y")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o644
+    assert stat.S_IMODE((tmp_path / "b.txt").stat().st_mode) == 0o600
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt"]  # no temp file left
+
+
+# ---- 11. smaller items --------------------------------------------------------------------------------------
+def test_help_states_defaults(capsys):
+    for command, expected in (("evolve", "(default: evolution.method, lere)"),
+                              ("reproduce", "quick (< 20 min, the default)"),
+                              ("flight-errors", "(default flight-errors-PRESET)")):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        assert expected in " ".join(capsys.readouterr().out.split()), command
+
+
+def test_few_episode_interval_is_clipped_and_one_episode_is_singular(tmp_path, capsys):
+    out = tmp_path / "ev"
+    assert main(["evaluate", "--policy", "random", "--episodes", "2", "--realizations", "8", "--antennas", "2",
+                 "--motion", "im", "--no-progress", "--out", str(out)]) == 0
+    res = json.loads((out / "results_N2.json").read_text())["results"]["im"]
+    assert res["S_ep_ci95"][0] >= 0.0 and res["PER_ep_ci95"][0] >= 0.0
+    assert main(["evaluate", "--policy", "random", "--episodes", "1", "--realizations", "8", "--antennas", "2",
+                 "--motion", "im", "--no-progress", "--out", str(tmp_path / "one")]) == 0
+    text = capsys.readouterr().out
+    assert "(1 episode, N = 2)" in text and "n/a (one episode)" in text
+
+
+# ---- 12. --device -------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("command", ["evaluate", "evolve"])
+def test_device_flag_is_checked(command, tmp_path, capsys):
+    extra = ["--policy", "hover"] if command == "evaluate" else []
+    assert main([command, *extra, "--device", "cuda:x", "--out", str(tmp_path / "o")]) == 2
+    assert "--device must be cpu, cuda or cuda:INDEX" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
