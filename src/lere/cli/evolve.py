@@ -29,8 +29,8 @@ from pathlib import Path
 from lere.cli import EXIT_INTERRUPTED, add_common_arguments, check_device, seed_of
 
 _OVERRIDES = ("method", "designer", "base_url", "model", "preset", "backend", "address", "workers", "iterations",
-              "candidates", "train_episodes", "motion", "relabel", "no_macro", "no_micro", "no_logic", "no_context", "config",
-              "seed", "out")
+              "candidates", "train_episodes", "motion", "relabel", "no_macro", "no_micro", "no_logic", "no_context",
+              "config", "seed", "out")
 
 
 def _pct(x: float | None) -> str:

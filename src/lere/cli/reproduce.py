@@ -11,8 +11,9 @@ so an interrupted run continues where it stopped when given the same --out. Exam
 from __future__ import annotations
 
 import argparse
+import sys
 
-from lere.cli import add_common_arguments, seed_of
+from lere.cli import EXIT_INTERRUPTED, add_common_arguments, seed_of
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,7 +33,12 @@ def run(args: argparse.Namespace) -> int:
     from lere.experiments import reproduce
 
     out = Path(args.out or f"reproduce-{args.preset}")
-    reproduce(preset=args.preset, out=out, only=args.only, config=load_config(args.config), seed=seed_of(args),
-              progress=not args.no_progress, force=args.force)
+    try:
+        reproduce(preset=args.preset, out=out, only=args.only, config=load_config(args.config), seed=seed_of(args),
+                  progress=not args.no_progress, force=args.force)
+    except KeyboardInterrupt:
+        print(f"lere reproduce: interrupted; finished experiments are kept in {out / 'experiments'}: run the same "
+              "command again to continue", file=sys.stderr)
+        return EXIT_INTERRUPTED
     print(f"report: {out / 'report.md'} and {out / 'report.html'}")
     return 0

@@ -246,6 +246,17 @@ class RayBackend:
         results: dict[int, dict[str, Any]] = {}
         pending = list(enumerate(jobs))
         running: dict[Any, tuple[int, float]] = {}
+        try:
+            self._loop(jobs, on_done, results, pending, running)
+        except BaseException:  # Ctrl-C in the driver: no task may go on training for nobody
+            for ref in running:
+                ray.cancel(ref, force=True)
+            raise
+        return [results[i] for i in range(len(jobs))]
+
+    def _loop(self, jobs: Sequence[TrainJob], on_done: OnDone | None, results: dict[int, dict[str, Any]],
+              pending: list[tuple[int, TrainJob]], running: dict[Any, tuple[int, float]]) -> None:
+        ray = self._ray
         while pending or running:
             while pending and len(running) < self.workers:
                 i, job = pending.pop(0)
@@ -271,7 +282,6 @@ class RayBackend:
                     atomic_write_json(jobs[i].result_path, result)
                 if on_done is not None:
                     on_done(jobs[i], result)
-        return [results[i] for i in range(len(jobs))]
 
 
 BACKENDS: dict[str, Callable[..., Any]] = {"local": LocalBackend, "ray": RayBackend}

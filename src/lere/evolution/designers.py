@@ -246,8 +246,8 @@ class OpenAIDesigner:
                     self._budget.refund_query()
                 else:
                     reached = True
-                entry.update(error=f"{type(exc).__name__}: {exc}", retry=retry or switch, reached_server=not unreached,
-                             seconds=time.time() - started)
+                entry.update(error=f"{type(exc).__name__}: {exc}", retry=retry or switch,
+                             reached_server=not unreached, seconds=time.time() - started)
                 self._log(entry)
                 errors.append(f"{type(exc).__name__}: {str(exc)[:200]}")
                 if switch:  # not a failure of the server: resend at once with the older parameter name

@@ -64,7 +64,8 @@ def train_group(job: TrainJob) -> dict[str, Any]:
     torch.manual_seed(job.seed)
     torch.set_num_threads(1)
     env = UavCellFreeEnv(sc, motion=job.motion, reward=diag[0])
-    agents = [MADDPG(env.n_agents, env.obs_dim, env.action_dim, mc, seed=job.seed, device=job.device) for _ in range(k_n)]
+    agents = [MADDPG(env.n_agents, env.obs_dim, env.action_dim, mc, seed=job.seed, device=job.device)
+              for _ in range(k_n)]
     buffers = [ReplayBuffer(mc.buffer_size, env.n_agents, env.obs_dim, env.action_dim,
                             rng=np.random.default_rng(np.random.SeedSequence([job.seed, 2]))) for _ in range(k_n)]
     test_seeds = tuple(range(mc.eval_seed, mc.eval_seed + mc.eval_episodes))

@@ -229,8 +229,8 @@ def _tensorboard(run_dir: Path | None, announce: bool) -> Any:
     except ImportError:
         # a warning when a person watches (progress on), so that one who expects tb/ learns why it is
         # missing; evolution workers train quietly and would repeat it once per candidate
-        log.log(logging.WARNING if announce else logging.INFO, "tensorboard is not installed (pip install 'lere[tb]'): no TensorBoard events in tb/; "
-                    "metrics.csv and metrics.jsonl are written")
+        log.log(logging.WARNING if announce else logging.INFO, "tensorboard is not installed (pip install "
+                "'lere[tb]'): no TensorBoard events in tb/; metrics.csv and metrics.jsonl are written")
         return None
     return SummaryWriter(log_dir=str(run_dir / "tb"))
 
