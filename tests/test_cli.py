@@ -110,7 +110,7 @@ def test_ctrl_c_in_train_is_one_line_exit_130_and_resumable(tmp_path):
     assert json.loads((out / "run.json").read_text())["status"] == "complete"
 
 
-def test_ctrl_c_in_evolve_stops_the_workers_quietly_and_is_resumable(tmp_path):
+def test_ctrl_c_in_evolve_stops_the_workers_quietly_and_marks_the_run_interrupted(tmp_path):
     out = tmp_path / "evo"
     proc = popen("evolve", "--preset", "smoke", "--out", str(out), "--no-progress", "--workers", "2",
                  "--train-episodes", "1000", cwd=tmp_path)
@@ -293,16 +293,23 @@ def test_help_states_defaults(capsys):
         assert expected in " ".join(capsys.readouterr().out.split()), command
 
 
-def test_few_episode_interval_is_clipped_and_one_episode_is_singular(tmp_path, capsys):
-    out = tmp_path / "ev"
-    assert main(["evaluate", "--policy", "random", "--episodes", "2", "--realizations", "8", "--antennas", "2",
-                 "--motion", "im", "--no-progress", "--out", str(out)]) == 0
-    res = json.loads((out / "results_N2.json").read_text())["results"]["im"]
-    assert res["S_ep_ci95"][0] >= 0.0 and res["PER_ep_ci95"][0] >= 0.0
+def test_few_episode_interval_is_clipped_at_zero():
+    import numpy as np
+
+    from lere.marl.evaluation import EvalResult, t_interval
+
+    s_ep, per_ep = np.array([0.2, 3.0]), np.array([0.01, 0.3])
+    assert t_interval(s_ep)[0] < 0.0 and t_interval(per_ep)[0] < 0.0  # what two episodes give unclipped
+    res = EvalResult("p", "im", (0, 1), s_ep, per_ep, np.zeros(2), ({}, {})).summary()
+    assert res["S_ep_ci95"] == [0.0, t_interval(s_ep)[1]] and res["PER_ep_ci95"][0] == 0.0
+
+
+def test_one_episode_is_singular_and_evaluate_says_where_it_wrote(tmp_path, capsys):
     assert main(["evaluate", "--policy", "random", "--episodes", "1", "--realizations", "8", "--antennas", "2",
                  "--motion", "im", "--no-progress", "--out", str(tmp_path / "one")]) == 0
     text = capsys.readouterr().out
     assert "(1 episode, N = 2)" in text and "n/a (one episode)" in text
+    assert f"results: {tmp_path / 'one' / 'results_N2.json'} and trajectory plots in {tmp_path / 'one'}" in text
 
 
 # ---- 12. --device -------------------------------------------------------------------------------------------
@@ -312,3 +319,21 @@ def test_device_flag_is_checked(command, tmp_path, capsys):
     assert main([command, *extra, "--device", "cuda:x", "--out", str(tmp_path / "o")]) == 2
     assert "--device must be cpu, cuda or cuda:INDEX" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_missing_tensorboard_is_said_when_someone_watches(tmp_path, caplog):
+    import importlib.util
+    import logging
+
+    from lere.config import LereConfig
+    from lere.marl import apply_preset, train
+
+    if importlib.util.find_spec("tensorboard") is not None:
+        pytest.skip("tensorboard is installed here")
+    config, _ = apply_preset(LereConfig(), "smoke")
+    with caplog.at_level(logging.INFO, logger="lere.marl"):
+        train(config, "lere_opt", episodes=1, out=tmp_path / "quiet", progress=False)
+        assert [r.levelno for r in caplog.records if "tensorboard is not installed" in r.message] == [logging.INFO]
+        caplog.clear()
+        train(config, "lere_opt", episodes=1, out=tmp_path / "watched", progress=True)
+    assert [r.levelno for r in caplog.records if "tensorboard is not installed" in r.message] == [logging.WARNING]

@@ -423,3 +423,12 @@ def test_near_equal_candidates_are_reported_as_tied(tmp_path):
                                       "executable": 0, "generated": 0, "rlac_pass_rate": None, "rlac_passed": 0,
                                       "rlac_checked": 0, "trained": 2, "wall_s": 1.0})
     assert "tied with b: evaluation S_ep within 0.001 bit/s/Hz" in render_report(res)
+
+
+def test_round_best_lists_the_candidates_it_is_tied_with(lere_run):
+    from lere.evolution.loop import TIE_S_EP
+
+    for r in lere_run.rounds:
+        b = r["best"]
+        trained = [c for c in r["candidates"] if c["S_ep"] is not None and c["name"] != b["name"]]
+        assert b["tied_with"] == [c["name"] for c in trained if abs(c["S_ep"] - b["S_ep"]) < TIE_S_EP]
