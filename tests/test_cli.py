@@ -233,10 +233,12 @@ def test_messages_name_flags_not_api_arguments(tmp_path, capsys):
     assert "--device must be cpu, cuda or cuda:INDEX, got 'tpu'" in capsys.readouterr().err
     evo = tmp_path / "evo"
     evo.mkdir()
-    (evo / "run.json").write_text("{}")
+    (evo / "run.json").write_text('{"format": "lere-evolution-run-v1"}')
     assert main(["evolve", "--out", str(evo)]) == 2
     err = capsys.readouterr().err
     assert f"`lere evolve --resume {evo}`" in err and "resume=True" not in err
+    assert main(["evolve", "--out", str(out)]) == 2  # a training run's folder
+    assert "holds another kind of run" in capsys.readouterr().err
 
 
 def test_unbounded_range_is_written_open():

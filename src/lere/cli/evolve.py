@@ -127,6 +127,14 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError("--out DIR is required (or --resume RUN)")
         out = Path(args.out)
         if (out / "run.json").is_file():  # the loop's own refusal speaks of resume=True
+            from lere.evolution.loop import RUN_FORMAT
+
+            try:
+                is_evolution = json.loads((out / "run.json").read_text(encoding="utf-8")).get("format") == RUN_FORMAT
+            except (ValueError, AttributeError):  # unreadable: not ours to continue either
+                is_evolution = False
+            if not is_evolution:
+                raise FileExistsError(f"--out {str(out)!r} holds another kind of run (run.json); choose another --out")
             raise FileExistsError(f"--out {str(out)!r} already holds an evolution run: continue it with "
                                   f"`lere evolve --resume {out}` or choose another --out")
         config, seed, resume = _config(args), seed_of(args), False
