@@ -339,3 +339,18 @@ def test_missing_tensorboard_is_said_when_someone_watches(tmp_path, caplog):
         caplog.clear()
         train(config, "lere_opt", episodes=1, out=tmp_path / "watched", progress=True)
     assert [r.levelno for r in caplog.records if "tensorboard is not installed" in r.message] == [logging.WARNING]
+
+
+def test_bench_announces_each_benchmark_and_keeps_its_output(tmp_path, monkeypatch, capsys):
+    folder = tmp_path / "benchmarks"
+    folder.mkdir()
+    for name in ("flight", "radio", "env", "marl"):
+        (folder / f"bench_{name}.py").write_text(f"import sys\nprint('timing of {name}', sys.argv[1:])\n")
+    monkeypatch.chdir(tmp_path)  # a source checkout's benchmarks/ is looked up from the working folder first
+    assert main(["bench", "all", "--quick", "--out", str(tmp_path / "res")]) == 0
+    captured = capsys.readouterr()
+    assert "[1/4] bench flight:" in captured.err and "[4/4] bench marl:" in captured.err
+    assert "timing of radio ['--quick']" in captured.out
+    assert (tmp_path / "res" / "bench_env.txt").read_text() == "timing of env ['--quick']\n"
+    assert main(["bench", "flight", "--no-progress"]) == 0
+    assert "bench flight" not in capsys.readouterr().err
