@@ -106,14 +106,13 @@ def run_job(job: TrainJob) -> dict[str, Any]:
     return outcome
 
 
-def _exit_on_sigterm(signum: int, frame: Any) -> None:
-    raise SystemExit(128 + signum)
-
-
 def _child(job: TrainJob, conn: Any) -> None:
-    # terminate() sends SIGTERM, whose default action skips Python's shutdown: the semaphores the worker
-    # made (tqdm's lock) would stay registered and the resource tracker would warn about leaks on exit
-    signal.signal(signal.SIGTERM, _exit_on_sigterm)
+    from tqdm import tqdm
+
+    # terminate() kills a worker without Python's shutdown, so a multiprocessing lock it made would stay
+    # registered with the resource tracker, which then warns of a leak; tqdm makes one for its bars unless
+    # given a lock (a thread lock is enough: a worker's bars are its own)
+    tqdm.set_lock(threading.RLock())
     conn.send(run_job(job))
     conn.close()
 
