@@ -10,17 +10,23 @@ Examples::
 Test episode i uses env seed test_seed + i (default 10000, 10001, ...): every policy and both
 execution models see the same UE layouts and initial states. Writes results_N<n>.json and a 3D
 trajectory plot (targets vs realized, UEs on the ground) per motion into --out (default RUN/eval).
-A run is re-evaluated only at the antenna number N it was trained at (train per N).
+An --out that holds an earlier evaluation is refused unless --force, which replaces it: the earlier
+results_*.json and trajectory_*.png that this evaluation did not rewrite are removed after it
+succeeded (so no plot outlives its results). A run is re-evaluated
+only at the antenna number N it was trained at (train per N).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
+
+_RESULT_FILES = ("results_N*.json", "trajectory_*_N*.png")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from lere.cli import add_common_arguments
+    from lere.cli import add_common_arguments, add_layout_arguments
     from lere.config import FLIGHT_PROFILES
 
     parser.add_argument("run", nargs="?", default=None, metavar="RUN", help="a run directory written by lere train")
@@ -37,11 +43,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--flight-profile", choices=tuple(FLIGHT_PROFILES), default=None,
                         help="flight-controller profile of a baseline's test (default: the config's, else paper; "
                              "a run keeps the profile it was trained with)")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_layout_arguments(parser)
+    parser.add_argument("--force", action="store_true", help="replace an earlier evaluation in --out")
+    parser.add_argument("--device", default="cpu", help="torch device of a run's policy: cpu or cuda (default cpu)")
+
+
+def _earlier(out: Path, force: bool) -> list[Path]:
+    """The files of an earlier evaluation in ``out``; refused unless ``force``."""
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"--out {str(out)!r} exists and is not a directory")
+    earlier = sorted(p for pattern in _RESULT_FILES for p in out.glob(pattern)) if out.is_dir() else []
+    if earlier and not force:
+        more = f" and {len(earlier) - 1} more" if len(earlier) > 1 else ""
+        raise FileExistsError(f"--out {str(out)!r} already holds an evaluation ({earlier[0].name}{more}): choose "
+                              "another --out, or add --force to replace it")
+    return earlier
+
+
+def _episodes(n: int) -> str:
+    return f"{n} episode" if n == 1 else f"{n} episodes"
 
 
 def run(args: argparse.Namespace) -> int:
-    from lere.config import apply_flight_profile, load_config
+    from lere.cli import check_device, configured, seed_of
     from lere.marl.assess import assess
 
     if (args.run is None) == (args.policy is None):
@@ -50,20 +74,35 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
     if args.test_seed < 0:
         raise ValueError(f"--test-seed must be >= 0, got {args.test_seed}")
-    if args.run is not None and (args.config is not None or args.flight_profile is not None):
-        raise ValueError("--config / --flight-profile: a run is evaluated with its own stored config.toml")
-    config = apply_flight_profile(load_config(args.config), args.flight_profile) if args.policy is not None else None
+    scenario_flags = (args.config, args.flight_profile, args.ue_layout, args.layout_seed)
+    if args.run is not None and any(flag is not None for flag in scenario_flags):
+        raise ValueError("--config / --flight-profile / --ue-layout / --layout-seed: a run is evaluated with its own "
+                         "stored config.toml (a fixed-layout run on its own layout)")
+    if args.policy is not None and args.out is None:
+        raise ValueError("--out DIR is required with --policy (a baseline has no run directory)")
+    check_device(args.device)
+    if args.run is not None and not (Path(args.run) / "run.json").is_file():
+        raise FileNotFoundError(f"RUN {args.run!r} is not a run directory written by lere train (no run.json)")
+    out = Path(args.out) if args.out is not None else Path(args.run) / "eval"
+    earlier = _earlier(out, args.force)
+    config = configured(args) if args.policy is not None else None
     motions = (args.motion,) if args.motion else ("fm", "im")
     summary = assess(run_dir=args.run, policy=args.policy, config=config, motions=motions, episodes=args.episodes,
-                     test_seed=args.test_seed, policy_seed=args.seed, antennas=args.antennas,
-                     realizations=args.realizations, out=args.out, progress=not args.no_progress)
+                     test_seed=args.test_seed, policy_seed=seed_of(args), antennas=args.antennas,
+                     realizations=args.realizations, out=out, progress=not args.no_progress, device=args.device)
+    n = summary["n_antennas"]
+    written = {f"results_N{n}.json", *(f"trajectory_{m}_N{n}.png" for m in motions)}
+    for path in earlier:
+        if path.name not in written:
+            path.unlink()
     for motion, res in summary["results"].items():
         ci = res["S_ep_ci95"]
-        ci_text = f"[{ci[0]:.3f}, {ci[1]:.3f}]" if ci else "n/a"
+        ci_text = f"[{ci[0]:.3f}, {ci[1]:.3f}]" if ci else "n/a (one episode)"
         tag = ""
         if "matched" in summary:
             tag = " (matched)" if motion == summary["matched"] else " (mismatched)"
         print(f"{res['policy']} {motion.upper()}{tag}: S_ep = {res['S_ep_mean']:.3f} bit/s/Hz, 95% CI {ci_text}; "
-              f"PER_ep = {res['PER_ep_mean']:.4f}  ({res['episodes']} episodes, N = {summary['n_antennas']})")
+              f"PER_ep = {res['PER_ep_mean']:.4f}  ({_episodes(res['episodes'])}, N = {summary['n_antennas']})")
     print(json.dumps({k: v for k, v in summary.items() if k != "results"}))
+    print(f"results: {out / f'results_N{n}.json'} and trajectory plots in {out}")
     return 0
