@@ -63,3 +63,22 @@ def test_layout_fields_round_trip_and_validate():
         _scenario(ue_layout="per-run")
     with pytest.raises(ConfigError, match="layout_seed"):
         _scenario(layout_seed=-1)
+
+
+def test_cli_layout_flags_reach_the_run_config_and_are_refused_where_the_run_decides(tmp_path, capsys):
+    from lere.cli import main
+    from lere.config import load_config
+
+    run = tmp_path / "run"
+    assert main(["train", "--preset", "smoke", "--episodes", "1", "--ue-layout", "fixed", "--layout-seed", "4",
+                 "--out", str(run), "--no-progress"]) == 0
+    stored = load_config(run / "config.toml").scenario
+    assert (stored.ue_layout, stored.layout_seed) == ("fixed", 4)
+    capsys.readouterr()
+    assert main(["train", "--resume", str(run), "--ue-layout", "episode"]) == 2
+    assert "--ue-layout" in capsys.readouterr().err
+    assert main(["evaluate", str(run), "--layout-seed", "1", "--episodes", "1"]) == 2
+    assert "--layout-seed" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as bad:                              # argparse names the allowed choices
+        main(["train", "--preset", "smoke", "--ue-layout", "sometimes", "--out", str(tmp_path / "x")])
+    assert bad.value.code == 2 and "choose from 'episode', 'fixed'" in capsys.readouterr().err
