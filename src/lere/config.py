@@ -1,7 +1,7 @@
 """Every parameter of the system in frozen, validated dataclasses, with TOML load/save.
 
 Values come from the paper's Table "Default Simulation Parameters"; where the paper is silent the
-defaults are the choices recorded in DESIGN.md. Each field carries its unit, paper symbol and
+defaults are the choices recorded in docs/design.md. Each field carries its unit, paper symbol and
 allowed range in its metadata; ``__post_init__`` checks type, finiteness and range and names the
 field in the error. A TOML file has the sections ``[scenario]``, ``[scenario.flight]``,
 ``[scenario.radio]``, ``[maddpg]`` and ``[evolution]``; unknown keys are rejected.
@@ -126,7 +126,7 @@ def _validate(obj: Any) -> None:
 
 
 # ----------------------------------------------------------------------------------------------
-# Flight (Sections III, IV; Table "Default Simulation Parameters"; DESIGN.md "Flight")
+# Flight (Sections III, IV; Table "Default Simulation Parameters"; docs/design.md "Flight")
 # ----------------------------------------------------------------------------------------------
 FLIGHT_PROFILES: dict[str, dict[str, Any]] = {
     # The paper's table read literally: K_le = 1 1/s makes the roll/pitch loop slower than the horizontal
@@ -156,9 +156,9 @@ class FlightParams:
                          "attitude loop); sets k_le, rate_limit and tilt_limit unless given",
                          choices=tuple(FLIGHT_PROFILES))
 
-    mass: float = param(1.5, "m_q: vehicle mass [kg] (DESIGN.md)", 0.0, None, lo_open=True)
+    mass: float = param(1.5, "m_q: vehicle mass [kg] (docs/design.md)", 0.0, None, lo_open=True)
     gravity: float = param(9.8, "g: gravitational acceleration [m/s^2]", 0.0, None, lo_open=True)
-    arm_length: float = param(0.225, "L: rotor arm length [m] (DESIGN.md)", 0.0, None, lo_open=True)
+    arm_length: float = param(0.225, "L: rotor arm length [m] (docs/design.md)", 0.0, None, lo_open=True)
     inertia: tuple[float, ...] = param((1.75e-2, 1.75e-2, 3.18e-2), "J: diagonal inertia [kg m^2]",
                                        0.0, None, lo_open=True, length=3)
     rotor_inertia: float = param(9.90e-5, "J_in: rotor inertia [kg m^2]", 0.0, None)
@@ -166,7 +166,7 @@ class FlightParams:
     torque_coeff: float = param(1.63e-7, "C_M: reaction-torque coefficient [N m s^2/rad^2]", 0.0, None, lo_open=True)
     throttle_gain: float = param(685.0, "C_varpi: throttle-to-speed gain [rad/s]", 0.0, None, lo_open=True)
     speed_bias: float = param(166.0, "varpi_b: rotor-speed bias [rad/s]", 0.0, None)
-    motor_time_constant: float = param(0.0136, "T_m: motor time constant [s] (DESIGN.md)", 0.0, None, lo_open=True)
+    motor_time_constant: float = param(0.0136, "T_m: motor time constant [s] (docs/design.md)", 0.0, None, lo_open=True)
     k_pos: tuple[float, ...] = param((0.42, 0.42, 0.65), "K_pos: position-loop gains [1/s]", 0.0, None, length=3)
     k_vel_xy: tuple[float, ...] = param((0.22, 0.22), "K_vel,xy: horizontal velocity-loop gains [rad s/m]",
                                         0.0, None, length=2)
@@ -183,17 +183,18 @@ class FlightParams:
                                    "px4 norm)", choices=("axis", "norm"))
     k_lar: tuple[float, ...] = param((0.25, 0.25, 0.25), "K_lar: angular-rate-loop gains [throttle s/rad]",
                                      0.0, None, length=3)
-    max_speed_xy: float = param(12.0, "horizontal speed-command cap (norm) [m/s] (DESIGN.md, PX4-like)",
+    max_speed_xy: float = param(12.0, "horizontal speed-command cap (norm) [m/s] (docs/design.md, PX4-like)",
                                 0.0, None, lo_open=True)
-    max_climb: float = param(3.0, "climb-rate command cap [m/s] (DESIGN.md)", 0.0, None, lo_open=True)
-    max_descent: float = param(2.0, "descent-rate command cap [m/s] (DESIGN.md)", 0.0, None, lo_open=True)
+    max_climb: float = param(3.0, "climb-rate command cap [m/s] (docs/design.md)", 0.0, None, lo_open=True)
+    max_descent: float = param(2.0, "descent-rate command cap [m/s] (docs/design.md)", 0.0, None, lo_open=True)
     max_tilt_deg: float = param(35.0, "roll/pitch reference cap, per axis or on the norm (tilt_limit) [deg] "
-                                "(DESIGN.md)", 0.0, 89.0, lo_open=True)
+                                "(docs/design.md)", 0.0, 89.0, lo_open=True)
     n_steps: int = param(1200, "N_f: flight-control iterations per slot", 1, None)
     step_size: float = param(0.005, "h: flight-control / RK4 step [s]", 0.0, 0.1, lo_open=True)
     disturbance: bool = param(True, "draw the disturbances d_v, d_omega (False: exactly zero)")
-    disturbance_std_v: float = param(0.1, "std of d_v, constant within a slot [m/s^2] (DESIGN.md)", 0.0, None)
-    disturbance_std_omega: float = param(1e-4, "std of d_omega, constant within a slot [N m] (DESIGN.md)", 0.0, None)
+    disturbance_std_v: float = param(0.1, "std of d_v, constant within a slot [m/s^2] (docs/design.md)", 0.0, None)
+    disturbance_std_omega: float = param(1e-4, "std of d_omega, constant within a slot [N m] (docs/design.md)",
+                                         0.0, None)
 
     def __post_init__(self) -> None:
         # A bad profile leaves its fields None; _validate then names the profile (checked first).
@@ -251,7 +252,7 @@ def apply_ue_layout(config: LereConfig, ue_layout: str | None, layout_seed: int 
 
 
 # ----------------------------------------------------------------------------------------------
-# Radio (Section II; Table; DESIGN.md "Radio")
+# Radio (Section II; Table; docs/design.md "Radio")
 # ----------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class RadioParams:
@@ -269,9 +270,9 @@ class RadioParams:
     los_b: float = param(0.16, "zeta: LoS-probability environment parameter", 0.0, None, lo_open=True)
     excess_loss_los_db: float = param(1.0, "eta_LoS: LoS excess loss [dB]", 0.0, None)
     excess_loss_nlos_db: float = param(20.0, "eta_NLoS: NLoS excess loss [dB]", 0.0, None)
-    bandwidth: float = param(20e6, "system bandwidth [Hz] (DESIGN.md)", 0.0, None, lo_open=True)
-    noise_figure_db: float = param(7.0, "receiver noise figure [dB] (DESIGN.md)", 0.0, None)
-    asd_deg: float = param(10.0, "angular standard deviation of local scattering [deg] (DESIGN.md)", 0.0, 90.0)
+    bandwidth: float = param(20e6, "system bandwidth [Hz] (docs/design.md)", 0.0, None, lo_open=True)
+    noise_figure_db: float = param(7.0, "receiver noise figure [dB] (docs/design.md)", 0.0, None)
+    asd_deg: float = param(10.0, "angular standard deviation of local scattering [deg] (docs/design.md)", 0.0, 90.0)
     ue_height: float = param(1.5, "UE antenna height [m]", 0.0, None)
     realizations: int = param(200, "Monte Carlo channel realizations per slot in training", 1, None)
     eval_realizations: int = param(1000, "Monte Carlo channel realizations per slot in evaluation", 1, None)
@@ -300,7 +301,7 @@ class RadioParams:
 
 
 # ----------------------------------------------------------------------------------------------
-# Scenario (Sections II, V, VIII-A; DESIGN.md "Environment")
+# Scenario (Sections II, V, VIII-A; docs/design.md "Environment")
 # ----------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ScenarioConfig:
