@@ -22,11 +22,11 @@ import numpy as np
 import torch
 
 from lere.config import MaddpgConfig
-from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent, soft_update_
+from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent, frozen_copy, soft_update_
 from lere.marl.noise import make_noise
 from lere.marl.replay import Batch
 
-__all__ = ["MADDPG", "MaddpgPolicy", "batch_to_tensors"]
+__all__ = ["MADDPG", "MaddpgPolicy", "batch_to_tensors", "learner_state", "restore_learner_state"]
 
 
 def batch_to_tensors(batch: Batch, device: torch.device) -> dict[str, torch.Tensor]:
@@ -62,10 +62,7 @@ class MADDPG:
             self.critic = StackedMLP(m, (m * o, m * a), config.hidden, 1, output_tanh=False)
         self.actor.to(self.device)
         self.critic.to(self.device)
-        self.actor_target = copy.deepcopy(self.actor)
-        self.critic_target = copy.deepcopy(self.critic)
-        for p in (*self.actor_target.parameters(), *self.critic_target.parameters()):
-            p.requires_grad_(False)
+        self.actor_target, self.critic_target = frozen_copy(self.actor), frozen_copy(self.critic)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr_actor, fused=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr_critic, fused=True)
         self.noise = make_noise(config, np.random.default_rng(np.random.SeedSequence([self.seed, 1])))
@@ -153,31 +150,40 @@ class MADDPG:
         return {"n_agents": self.n_agents, "obs_dim": self.obs_dim, "action_dim": self.action_dim}
 
     def state_dict(self) -> dict[str, Any]:
-        """Networks, targets, optimizers, noise RNG, episode/update counters and the dimensions.
-
-        A deep copy: ``Optimizer.load_state_dict`` keeps the given moment tensors by reference, so a
-        shallow state handed to another learner would make the two share their Adam moments.
-        """
-        return copy.deepcopy({"learner": "paper", "dims": self.dims(), "hidden": list(self.config.hidden), "seed": self.seed,
-                "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
-                "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
-                "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
-                "noise": self.noise.state_dict(), "episode": self.episode, "updates": self.updates})
+        """Networks, targets, optimizers, noise RNG, episode/update counters and the dimensions."""
+        return learner_state(self, "paper")
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore :meth:`state_dict`; a state for other dimensions or widths is a ValueError."""
-        if state.get("learner", "paper") != "paper" or state.get("dims") != self.dims() \
-                or list(state.get("hidden", [])) != list(self.config.hidden):
-            raise ValueError(f"MADDPG state is for learner {state.get('learner', 'paper')!r}, dims {state.get('dims')} and hidden {state.get('hidden')}; "
-                             f"this learner has dims {self.dims()} and hidden {list(self.config.hidden)}")
-        self.actor.load_state_dict(state["actor"])
-        self.critic.load_state_dict(state["critic"])
-        self.actor_target.load_state_dict(state["actor_target"])
-        self.critic_target.load_state_dict(state["critic_target"])
-        self.actor_opt.load_state_dict(state["actor_opt"])
-        self.critic_opt.load_state_dict(state["critic_opt"])
-        self.noise.load_state_dict(state["noise"])
-        self.episode, self.updates = int(state["episode"]), int(state["updates"])
+        """Restore :meth:`state_dict`; a state of another learner, dimensions or widths is a ValueError."""
+        restore_learner_state(self, state, "paper")
+
+
+_STATE_MODULES = ("actor", "critic", "actor_target", "critic_target", "actor_opt", "critic_opt")
+
+
+def learner_state(agent: Any, learner: str, **extra: Any) -> dict[str, Any]:
+    """A learner's full state: its networks, targets, optimizers, noise, counters, dimensions and ``extra``.
+
+    A deep copy: ``Optimizer.load_state_dict`` keeps the given moment tensors by reference, so a
+    shallow state handed to another learner would make the two share their Adam moments.
+    """
+    return copy.deepcopy({"learner": learner, "dims": agent.dims(), "hidden": list(agent.config.hidden),
+                          "seed": agent.seed, **{name: getattr(agent, name).state_dict() for name in _STATE_MODULES},
+                          "noise": agent.noise.state_dict(), "episode": agent.episode, "updates": agent.updates,
+                          **extra})
+
+
+def restore_learner_state(agent: Any, state: dict[str, Any], learner: str) -> None:
+    """Load :func:`learner_state` into ``agent`` after checking it is for the same learner, dimensions and widths."""
+    if state.get("learner", "paper") != learner or state.get("dims") != agent.dims() \
+            or list(state.get("hidden", [])) != list(agent.config.hidden):
+        raise ValueError(f"learner state is for learner {state.get('learner', 'paper')!r}, dims {state.get('dims')} "
+                         f"and hidden {state.get('hidden')}; this learner is {learner!r} with dims {agent.dims()} "
+                         f"and hidden {list(agent.config.hidden)}")
+    for name in _STATE_MODULES:
+        getattr(agent, name).load_state_dict(state[name])
+    agent.noise.load_state_dict(state["noise"])
+    agent.episode, agent.updates = int(state["episode"]), int(state["updates"])
 
 
 class MaddpgPolicy:

@@ -9,13 +9,14 @@ and (per-agent) gradient-norm clipping stay separate, so the stacked update equa
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 
 import torch
 from torch import nn
 
-__all__ = ["StackedMLP", "clip_grad_norm_per_agent", "soft_update_"]
+__all__ = ["StackedMLP", "clip_grad_norm_per_agent", "soft_update_", "frozen_copy"]
 
 # DDPG (Lillicrap et al. 2016) starts the output layer near zero so the first actions are close to
 # the centre of the action box and the first Q estimates close to 0.
@@ -109,6 +110,14 @@ def clip_grad_norm_per_agent(params: Sequence[torch.Tensor], max_norm: float) ->
     for g in grads:
         g.mul_(coef.view(-1, *([1] * (g.dim() - 1))))
     return norms
+
+
+def frozen_copy(module: nn.Module) -> nn.Module:
+    """A target network: a deep copy of ``module`` that autograd never updates (only :func:`soft_update_` does)."""
+    target = copy.deepcopy(module)
+    for p in target.parameters():
+        p.requires_grad_(False)
+    return target
 
 
 @torch.no_grad()

@@ -27,7 +27,6 @@ trainer, evaluation and the evolution engine use either learner unchanged.
 
 from __future__ import annotations
 
-import copy
 from typing import Any
 
 import numpy as np
@@ -35,8 +34,8 @@ import torch
 
 from lere.config import MaddpgConfig, ScenarioConfig
 from lere.env.observation import observation_dim, observation_layout
-from lere.marl.maddpg import MaddpgPolicy, batch_to_tensors
-from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent, soft_update_
+from lere.marl.maddpg import MaddpgPolicy, batch_to_tensors, learner_state, restore_learner_state
+from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent, frozen_copy, soft_update_
 from lere.marl.noise import make_noise
 from lere.marl.prior import ObservationPrior
 from lere.marl.replay import Batch
@@ -79,12 +78,9 @@ class SharedMADDPG:
             self.critic = StackedMLP(n_q, self.critic_in, config.hidden, 1, output_tanh=False)
         self.actor.to(self.device)
         self.critic.to(self.device)
-        self.actor_target = copy.deepcopy(self.actor)
-        self.critic_target = copy.deepcopy(self.critic)
-        for p in (*self.actor_target.parameters(), *self.critic_target.parameters()):
-            p.requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr_actor)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr_critic)
+        self.actor_target, self.critic_target = frozen_copy(self.actor), frozen_copy(self.critic)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr_actor, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr_critic, fused=True)
         self.noise = make_noise(config, np.random.default_rng(np.random.SeedSequence([self.seed, 1])))
         # target-policy smoothing draws from its own generator, so a checkpoint restores it exactly
         self.smoothing_rng = torch.Generator(device=self.device)
@@ -195,23 +191,9 @@ class SharedMADDPG:
 
     def state_dict(self) -> dict[str, Any]:
         """Networks, targets, optimizers, noise and smoothing RNG, counters and dimensions (a deep copy)."""
-        return copy.deepcopy({"learner": "shared", "dims": self.dims(), "hidden": list(self.config.hidden),
-                              "seed": self.seed, "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
-                              "actor_target": self.actor_target.state_dict(),
-                              "critic_target": self.critic_target.state_dict(),
-                              "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
-                              "noise": self.noise.state_dict(), "smoothing_rng": self.smoothing_rng.get_state(),
-                              "episode": self.episode, "updates": self.updates})
+        return learner_state(self, "shared", smoothing_rng=self.smoothing_rng.get_state())
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict`; a state of another learner, dimensions or width is a ValueError."""
-        if state.get("learner") != "shared" or state.get("dims") != self.dims() \
-                or list(state.get("hidden", [])) != list(self.config.hidden):
-            raise ValueError(f"learner state is for learner {state.get('learner', 'paper')!r}, dims {state.get('dims')} "
-                             f"and hidden {state.get('hidden')}; this learner is 'shared' with dims {self.dims()} "
-                             f"and hidden {list(self.config.hidden)}")
-        for name in ("actor", "critic", "actor_target", "critic_target", "actor_opt", "critic_opt"):
-            getattr(self, name).load_state_dict(state[name])
-        self.noise.load_state_dict(state["noise"])
+        restore_learner_state(self, state, "shared")
         self.smoothing_rng.set_state(state["smoothing_rng"])
-        self.episode, self.updates = int(state["episode"]), int(state["updates"])
