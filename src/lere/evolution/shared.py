@@ -55,7 +55,7 @@ def train_group(job: TrainJob) -> dict[str, Any]:
 
     if not job.members:
         raise ValueError("job.members: a group job needs at least one member")
-    cfg, mc, sc = job.config, job.config.maddpg, job.config.scenario
+    mc, sc = job.config.maddpg, job.config.scenario
     rewards = [load_reward(code, name=name) for name, code, _ in job.members]
     diag = [DiagnosticReward(r) for r in rewards]
     k_n = len(rewards)

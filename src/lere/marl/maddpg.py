@@ -26,7 +26,8 @@ from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent, frozen_copy
 from lere.marl.noise import make_noise
 from lere.marl.replay import Batch
 
-__all__ = ["MADDPG", "MaddpgPolicy", "batch_to_tensors", "learner_state", "restore_learner_state"]
+__all__ = ["MADDPG", "MaddpgPolicy", "batch_to_tensors", "learner_state", "restore_learner_state",
+           "attach_training_state"]
 
 
 def batch_to_tensors(batch: Batch, device: torch.device) -> dict[str, torch.Tensor]:
@@ -60,12 +61,7 @@ class MADDPG:
             self.actor = StackedMLP(m, o, config.hidden, a, output_tanh=True)
             # Q_m(xi, a): two input blocks, the global observation (shared) and the joint action.
             self.critic = StackedMLP(m, (m * o, m * a), config.hidden, 1, output_tanh=False)
-        self.actor.to(self.device)
-        self.critic.to(self.device)
-        self.actor_target, self.critic_target = frozen_copy(self.actor), frozen_copy(self.critic)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr_actor, fused=True)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr_critic, fused=True)
-        self.noise = make_noise(config, np.random.default_rng(np.random.SeedSequence([self.seed, 1])))
+        attach_training_state(self)
         self.episode = 0
         """episodes completed so far (sets the noise std; advanced by the trainer)"""
         self.updates = 0
@@ -159,6 +155,17 @@ class MADDPG:
 
 
 _STATE_MODULES = ("actor", "critic", "actor_target", "critic_target", "actor_opt", "critic_opt")
+
+
+def attach_training_state(agent: Any) -> None:
+    """Give a learner with ``actor`` and ``critic`` its device placement, target copies, Adam optimizers
+    (learning rates of ``agent.config``) and exploration noise (seeded from ``agent.seed``)."""
+    agent.actor.to(agent.device)
+    agent.critic.to(agent.device)
+    agent.actor_target, agent.critic_target = frozen_copy(agent.actor), frozen_copy(agent.critic)
+    agent.actor_opt = torch.optim.Adam(agent.actor.parameters(), lr=agent.config.lr_actor, fused=True)
+    agent.critic_opt = torch.optim.Adam(agent.critic.parameters(), lr=agent.config.lr_critic, fused=True)
+    agent.noise = make_noise(agent.config, np.random.default_rng(np.random.SeedSequence([agent.seed, 1])))
 
 
 def learner_state(agent: Any, learner: str, **extra: Any) -> dict[str, Any]:

@@ -34,9 +34,9 @@ import torch
 
 from lere.config import MaddpgConfig, ScenarioConfig
 from lere.env.observation import observation_dim, observation_layout
-from lere.marl.maddpg import MaddpgPolicy, batch_to_tensors, learner_state, restore_learner_state
-from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent, frozen_copy, soft_update_
-from lere.marl.noise import make_noise
+from lere.marl.maddpg import (MaddpgPolicy, attach_training_state, batch_to_tensors, learner_state,
+                              restore_learner_state)
+from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent, soft_update_
 from lere.marl.prior import ObservationPrior
 from lere.marl.replay import Batch
 
@@ -76,12 +76,7 @@ class SharedMADDPG:
             torch.manual_seed(self.seed)
             self.actor = StackedMLP(1, self.actor_in, config.hidden, self.action_dim, output_tanh=False)
             self.critic = StackedMLP(n_q, self.critic_in, config.hidden, 1, output_tanh=False)
-        self.actor.to(self.device)
-        self.critic.to(self.device)
-        self.actor_target, self.critic_target = frozen_copy(self.actor), frozen_copy(self.critic)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr_actor, fused=True)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr_critic, fused=True)
-        self.noise = make_noise(config, np.random.default_rng(np.random.SeedSequence([self.seed, 1])))
+        attach_training_state(self)
         # target-policy smoothing draws from its own generator, so a checkpoint restores it exactly
         self.smoothing_rng = torch.Generator(device=self.device)
         self.smoothing_rng.manual_seed(int(np.random.SeedSequence([self.seed, 3]).generate_state(1)[0]))
