@@ -421,8 +421,8 @@ class MaddpgConfig:
     eval_every: int = param(25, "episodes between periodic evaluations", 1, None)
     eval_episodes: int = param(5, "episodes per periodic evaluation (fixed test seeds)", 1, None)
     checkpoint_every: int = param(10, "episodes between checkpoints", 1, None)
-    episodes: int = param(1000, "training episodes of a run when the caller gives none (the default learner: "
-                          "about 25 min on one core)", 1, None)
+    episodes: int = param(600, "training episodes of a run when the caller gives none (the default learner: "
+                          "about 15 min of one core; its test S_ep levels off after ~200)", 1, None)
     eval_seed: int = param(10_000, "first fixed test seed of the periodic evaluations (seeds s, s+1, ...)", 0, None)
     save_buffer: bool = param(True, "keep the replay buffer in checkpoints (a resumed run then equals an "
                               "uninterrupted one; without it the buffer refills from empty)")
