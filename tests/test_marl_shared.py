@@ -267,3 +267,12 @@ def test_paired_difference_and_comparison_table():
          "stacked_fraction": 0.0, "closest_pair_median": 300.0, "per_seed_S_ep": None,
          "diff_vs_kmeans-ppa": {"mean": 0.0, "ci95": [0.0, 0.0]}}]})
     assert "| kmeans-ppa | 0 | 5.00 [4.50, 5.50]" in table and "+0.00 [0.00, 0.00]" in table
+
+
+def test_comparison_plot_is_written(tmp_path):
+    from lere.experiments.compare import plot
+
+    result = {"motion": "fm", "reference": "a", "seeds": [1, 2, 3],
+              "per_layout_S_ep": {"a": [3.0, 5.0, 4.0], "b": [3.5, 4.5, 4.2]}}
+    plot(result, tmp_path / "c.png")
+    assert (tmp_path / "c.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

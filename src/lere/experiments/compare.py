@@ -9,6 +9,8 @@ training seeds is reported beside it.
 
     python -m lere.experiments.compare --run default=runs/s0 --run default=runs/s1 --run default=runs/s2 \\
         --baseline kmeans-ppa --baseline lloyd-ppa --motion fm --test-seed 20000 --episodes 20 --out cmp
+
+writes ``comparison.json`` (rows and per-layout S_ep), ``per_layout.csv``, ``comparison.md`` and ``comparison.png``.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import numpy as np
 from lere.io import atomic_write_json, atomic_write_text
 from lere.marl.evaluation import EvalResult, evaluate, t_interval
 
-__all__ = ["compare", "paired_difference", "main"]
+__all__ = ["compare", "paired_difference", "markdown", "plot", "main"]
 
 
 def paired_difference(a: Sequence[float], b: Sequence[float]) -> dict[str, Any]:
@@ -107,6 +109,31 @@ def markdown(result: Mapping[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def plot(result: Mapping[str, Any], path: str | Path) -> None:
+    """Per-layout S_ep of every policy (layouts sorted by the reference's S_ep), written atomically as PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lere.io import atomic_write
+
+    per_layout = {k: np.asarray(v) for k, v in result["per_layout_S_ep"].items()}
+    ref = result["reference"]
+    order = np.argsort(per_layout[ref]) if ref in per_layout else np.arange(len(result["seeds"]))
+    fig, ax = plt.subplots(figsize=(7.5, 3.6))
+    for name, values in per_layout.items():
+        ax.plot(np.arange(len(order)), values[order], marker="o", ms=4, lw=1, label=name)
+    ax.set_xlabel(f"test layout (sorted by {ref} S_ep)" if ref in per_layout else "test layout")
+    ax.set_ylabel(f"S_ep under {result['motion'].upper()} [bit/s/Hz]")
+    ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=2)
+    fig.tight_layout()
+    atomic_write(Path(path), lambda fh: fig.savefig(fh, format="png", dpi=120))
+    plt.close(fig)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", action="append", default=[], metavar="LABEL=DIR",
@@ -142,6 +169,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     atomic_write_text(out / "per_layout.csv", buf.getvalue())
     table = markdown(result)
     atomic_write_text(out / "comparison.md", table)
+    plot(result, out / "comparison.png")
     print(table)
     return 0
 
