@@ -27,7 +27,7 @@ from lere.marl.noise import make_noise
 from lere.marl.replay import Batch
 
 __all__ = ["MADDPG", "MaddpgPolicy", "batch_to_tensors", "learner_state", "restore_learner_state",
-           "attach_training_state"]
+           "attach_training_state", "actor_step_and_soft_updates"]
 
 
 def batch_to_tensors(batch: Batch, device: torch.device) -> dict[str, torch.Tensor]:
@@ -124,14 +124,7 @@ class MADDPG:
         # Plus the original MADDPG code's small L2 penalty on the pre-tanh output (Lowe et al. 2017,
         # openai/maddpg): without it the actor runs into tanh saturation, where its gradient vanishes.
         actor_loss_m = -q_pi.mean(dim=(1, 2)) + cfg.actor_preact_reg * pre.pow(2).mean(dim=(1, 2))
-        actor_params = list(self.actor.parameters())
-        grads = torch.autograd.grad(actor_loss_m.sum(), actor_params)  # critic weights get no gradient
-        for p, g in zip(actor_params, grads):
-            p.grad = g
-        actor_norm = clip_grad_norm_per_agent(actor_params, cfg.grad_clip)
-        self.actor_opt.step()
-        soft_update_(self.actor_target, self.actor, cfg.tau)
-        soft_update_(self.critic_target, self.critic, cfg.tau)
+        actor_norm = actor_step_and_soft_updates(self, actor_loss_m.sum())
         self.updates += 1
         return {"critic_loss": float(critic_loss_m.detach().mean()), "actor_loss": float(actor_loss_m.detach().mean()),
                 "q_mean": float(q.detach().mean()), "critic_grad_norm": float(critic_norm.mean()),
@@ -155,6 +148,19 @@ class MADDPG:
 
 
 _STATE_MODULES = ("actor", "critic", "actor_target", "critic_target", "actor_opt", "critic_opt")
+
+
+def actor_step_and_soft_updates(agent: Any, loss: torch.Tensor) -> torch.Tensor:
+    """Descend ``loss`` in the actor's weights only (the critic's get no gradient), with per-agent norm
+    clipping, then soft-update both target networks; returns the actor's per-agent gradient norms."""
+    actor_params = list(agent.actor.parameters())
+    for p, g in zip(actor_params, torch.autograd.grad(loss, actor_params)):
+        p.grad = g
+    norm = clip_grad_norm_per_agent(actor_params, agent.config.grad_clip)
+    agent.actor_opt.step()
+    soft_update_(agent.actor_target, agent.actor, agent.config.tau)
+    soft_update_(agent.critic_target, agent.critic, agent.config.tau)
+    return norm
 
 
 def attach_training_state(agent: Any) -> None:

@@ -34,9 +34,9 @@ import torch
 
 from lere.config import MaddpgConfig, ScenarioConfig
 from lere.env.observation import observation_dim, observation_layout
-from lere.marl.maddpg import (MaddpgPolicy, attach_training_state, batch_to_tensors, learner_state,
-                              restore_learner_state)
-from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent, soft_update_
+from lere.marl.maddpg import (MaddpgPolicy, actor_step_and_soft_updates, attach_training_state, batch_to_tensors,
+                              learner_state, restore_learner_state)
+from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent
 from lere.marl.prior import ObservationPrior
 from lere.marl.replay import Batch
 
@@ -165,14 +165,7 @@ class SharedMADDPG:
         q_pi = self.critic(self._critic_input(x, new_act, obs, actions))[0]
         scale = q_pi.detach().abs().mean().clamp_min(1e-6)
         actor_loss = -q_pi.mean() / scale + cfg.anchor_weight * residual.pow(2).mean()
-        actor_params = list(self.actor.parameters())
-        grads = torch.autograd.grad(actor_loss, actor_params)                             # critic untouched
-        for p, g in zip(actor_params, grads):
-            p.grad = g
-        actor_norm = clip_grad_norm_per_agent(actor_params, cfg.grad_clip)
-        self.actor_opt.step()
-        soft_update_(self.actor_target, self.actor, cfg.tau)
-        soft_update_(self.critic_target, self.critic, cfg.tau)
+        actor_norm = actor_step_and_soft_updates(self, actor_loss)
         return {**out, "actor_loss": float(actor_loss.detach()), "actor_grad_norm": float(actor_norm.mean()),
                 "residual_rms": float(residual.detach().pow(2).mean().sqrt())}
 
