@@ -64,11 +64,11 @@ class ObservationPrior:
     def assignment(self, obs: torch.Tensor) -> torch.Tensor:
         """``(..., K+1)``: 1 for each UE (in the observation's UE order) no other UAV is nearer to, then
         the fraction of all UEs that are mine."""
-        mine = self._mine(obs)
-        return torch.cat([mine, mine.mean(dim=-1, keepdim=True)], dim=-1)
+        return self.features(obs)[0]
 
-    def _mine(self, obs: torch.Tensor) -> torch.Tensor:
-        return self._cells(obs)[1]
+    def action(self, obs: torch.Tensor) -> torch.Tensor:
+        """The prior action ``(..., 3+K)`` in [-1, 1]: the Lloyd step, then PPA power in the UE order."""
+        return self.features(obs)[1]
 
     def _cells(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """UE offsets (..., K, 3), the 'mine' indicators (..., K) and own distances (..., K)."""
@@ -79,8 +79,8 @@ class ObservationPrior:
         other = torch.linalg.vector_norm(ue.unsqueeze(-3) - nbr.unsqueeze(-2), dim=-1)      # (..., M-1, K)
         return ue, (own <= other.min(dim=-2).values).to(obs.dtype), own
 
-    def action(self, obs: torch.Tensor) -> torch.Tensor:
-        """The prior action ``(..., 3+K)`` in [-1, 1]: the Lloyd step, then PPA power in the UE order."""
+    def features(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`assignment` and :meth:`action` from one pass over the geometry."""
         ue, mine, own = self._cells(obs)
         count = mine.sum(dim=-1, keepdim=True)
         centroid = (ue[..., :2] * mine.unsqueeze(-1)).sum(dim=-2) / count.clamp_min(1.0)    # (..., 2)
@@ -89,7 +89,8 @@ class ObservationPrior:
         z = self.z_low + obs[..., self.blocks["position"]][..., 2:3] * self.z_extent
         move = torch.cat([centroid, self.z_target - z], dim=-1)
         step = torch.clamp(move / self.dq_max, -1.0, 1.0)
-        return torch.cat([step, self._ppa_action(obs)], dim=-1)
+        assignment = torch.cat([mine, mine.mean(dim=-1, keepdim=True)], dim=-1)
+        return assignment, torch.cat([step, self._ppa_action(obs)], dim=-1)
 
     def _ppa_action(self, obs: torch.Tensor) -> torch.Tensor:
         """PPA ratios from the gain feature, inverted through the power mapping as ``power_to_action``."""

@@ -88,11 +88,10 @@ class SharedMADDPG:
     # ------------------------------------------------------------------------------------------
     def _actor_input(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Actor input [o, f, p] (..., actor_in) and the prior in pre-tanh space (..., A)."""
+        assignment, prior = self.prior.features(obs)
         if self.config.prior == "none":
-            prior = torch.zeros(*obs.shape[:-1], self.action_dim, dtype=obs.dtype, device=obs.device)
-        else:
-            prior = self.prior.action(obs)
-        x = torch.cat([obs, self.prior.assignment(obs), prior], dim=-1)
+            prior = torch.zeros_like(prior)
+        x = torch.cat([obs, assignment, prior], dim=-1)
         return x, torch.atanh(torch.clamp(prior, -PRIOR_CLIP, PRIOR_CLIP))
 
     def _policy(self, net: StackedMLP, x: torch.Tensor, prior_z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
