@@ -66,6 +66,7 @@ def collect_bank(config: LereConfig, folder: Path, seed: int = 0, progress: bool
     """Collect (or reload) the bank for ``config.scenario`` under ``config.evolution.motion``."""
     from lere.baselines import make_policy
     from lere.env import UavCellFreeEnv
+    from lere.marl.rollout import run_policy_episode
 
     evo = config.evolution
     folder = Path(folder)
@@ -92,11 +93,7 @@ def collect_bank(config: LereConfig, folder: Path, seed: int = 0, progress: bool
         policy = make_policy(name, seed=seed)
         if noisy:
             policy = NoisyPolicy(policy, evo.rlac_noise_std, seed=seed + 1)
-        obs = env.reset_arrays(seed=_SEED_BASE + seed * 1_000 + e)
-        policy.reset(env)
-        done = False
-        while not done:
-            obs, _, done, _ = env.step_arrays(policy.act(obs, env))
+        run_policy_episode(env, policy, _SEED_BASE + seed * 1_000 + e)
         record = env.episode_record(meta={"id": ep_id, "policy": name, "noisy": noisy, "bank_seed": seed,
                                           "episode": e, "bank_key": key})
         record.save(path)

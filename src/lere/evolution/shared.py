@@ -9,19 +9,16 @@ buffer, so the K learners see as many transitions as K independent runs while th
 data is only 1/K on-policy. This is *not* the paper's protocol (independent training per reward,
 ``EvolutionConfig.relabel = False``, the default); :func:`measure` compares the two.
 
-Seeding mirrors ``lere.marl.train`` (learner seed, buffer RNG, episode seeds, test seeds), so a group
-of one candidate reproduces independent training exactly (a test checks this).
+Seeding is ``lere.marl.train``'s (:mod:`lere.marl.rollout`: learner seed, buffer RNG, episode seeds, test
+seeds), so a group of one candidate reproduces independent training exactly (a test checks this).
 """
 
 from __future__ import annotations
 
-import random
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from lere.evolution.backends import TrainJob
 from lere.io import atomic_write
@@ -31,18 +28,6 @@ __all__ = ["train_group", "measure", "GROUP_TRAINER"]
 GROUP_TRAINER = "lere.evolution.shared:train_group"
 
 
-def _episode_seed(seed: int, episode: int) -> int:
-    # the env seed of training episode ``episode`` as lere.marl.train draws it
-    return int(np.random.SeedSequence([seed, 0x7EA1, episode]).generate_state(1, dtype=np.uint32)[0])
-
-
-def _eval_row(ev: Any, episode: int) -> dict[str, Any]:
-    keys = [k for k in ev.terms[0] if k != "return"]
-    return {"episode": episode, "S_ep_mean": ev.S_ep_mean, "PER_ep_mean": ev.PER_ep_mean,
-            "return_mean": float(np.mean(ev.returns)),
-            **{k: float(np.mean([t[k] for t in ev.terms])) for k in keys}}
-
-
 def train_group(job: TrainJob) -> dict[str, Any]:
     """Train every member of ``job.members`` on shared, relabelled transitions; outcomes per member."""
     import torch
@@ -50,7 +35,9 @@ def train_group(job: TrainJob) -> dict[str, Any]:
     from lere.env import UavCellFreeEnv
     from lere.evolution.training import DiagnosticReward, evaluation_entry
     from lere.marl import ReplayBuffer, evaluate, make_learner
-    from lere.marl.evaluation import EpisodeTermStats
+    from lere.marl.evaluation import EpisodeTermStats, eval_row
+    from lere.marl.rollout import (Transition, buffer_rng, episode_seed, periodic_test_seeds, run_episode,
+                                   seed_everything)
     from lere.rewards.loader import load_reward
 
     if not job.members:
@@ -59,43 +46,40 @@ def train_group(job: TrainJob) -> dict[str, Any]:
     rewards = [load_reward(code, name=name) for name, code, _ in job.members]
     diag = [DiagnosticReward(r) for r in rewards]
     k_n = len(rewards)
-    # ---- seeding, as lere.marl.train ---------------------------------------------------------
-    random.seed(job.seed)
-    torch.manual_seed(job.seed)
-    torch.set_num_threads(1)
+    # the seeding of lere.marl.train, so that a group of one reproduces independent training
+    seed_everything(job.seed, threads=1)
     env = UavCellFreeEnv(sc, motion=job.motion, reward=diag[0])
     agents = [make_learner(sc, mc, device=job.device, seed=job.seed) for _ in range(k_n)]
-    buffers = [ReplayBuffer(mc.buffer_size, env.n_agents, env.obs_dim, env.action_dim,
-                            rng=np.random.default_rng(np.random.SeedSequence([job.seed, 2]))) for _ in range(k_n)]
-    test_seeds = tuple(range(mc.eval_seed, mc.eval_seed + mc.eval_episodes))
+    buffers = [ReplayBuffer(mc.buffer_size, env.n_agents, env.obs_dim, env.action_dim, rng=buffer_rng(job.seed))
+               for _ in range(k_n)]
+    test_seeds = periodic_test_seeds(mc)
     history: list[list[dict[str, Any]]] = [[] for _ in range(k_n)]
     evaluations: list[list[dict[str, Any]]] = [[] for _ in range(k_n)]
     step = 0
     env_time = update_time = 0.0
     for episode in range(job.episodes):
         behaviour = agents[episode % k_n]
-        obs = env.reset_arrays(seed=_episode_seed(job.seed, episode))
         stats = [EpisodeTermStats(env.n_agents) for _ in range(k_n)]
-        done = False
-        while not done:
-            actions = behaviour.behaviour_action(obs, step)
-            t0 = time.perf_counter()
-            next_obs, _, done, info = env.step_arrays(actions)
-            env_time += time.perf_counter() - t0
+
+        def on_step(tr: Transition, behaviour: Any = behaviour, stats: list[EpisodeTermStats] = stats) -> None:
+            nonlocal update_time
             for k in range(k_n):
                 # relabel: the same transition under candidate k's reward (a pure function of the record)
-                b = diag[k].evaluate(info["record"])
-                buffers[k].add(obs, actions, b.total, next_obs)
+                b = diag[k].evaluate(tr.info["record"])
+                buffers[k].add(tr.obs, tr.actions, b.total, tr.next_obs)
                 stats[k].add(b.total, b)
-            step += 1
-            if behaviour.update_due(step, len(buffers[0])):
+            if behaviour.update_due(step + tr.t + 1, len(buffers[0])):
                 t0 = time.perf_counter()
                 for agent, buffer in zip(agents, buffers):
                     for _ in range(mc.updates_per_round):
                         agent.update(buffer.sample(mc.batch_size))
                 update_time += time.perf_counter() - t0
-            obs = next_obs
-        metrics = env.episode_metrics()
+
+        rollout = run_episode(env, lambda obs, behaviour=behaviour: behaviour.behaviour_action(obs, step + env.t),
+                              episode_seed(job.seed, episode), on_step=on_step)
+        step += rollout.slots
+        env_time += rollout.env_seconds
+        metrics = rollout.metrics
         for k, agent in enumerate(agents):
             agent.episode = episode + 1
             history[k].append({"episode": episode + 1, "S_ep": metrics["S_ep"], "PER_ep": metrics["PER_ep"],
@@ -104,7 +88,7 @@ def train_group(job: TrainJob) -> dict[str, Any]:
             for k, agent in enumerate(agents):
                 ev = evaluate(agent.policy(), sc, motion=job.motion, seeds=test_seeds,
                               realizations=sc.radio.realizations, reward=diag[k])
-                evaluations[k].append(evaluation_entry(_eval_row(ev, episode + 1), rewards[k].weights))
+                evaluations[k].append(evaluation_entry({"episode": episode + 1, **eval_row(ev)}, rewards[k].weights))
     members = []
     for k, (name, _, out) in enumerate(job.members):
         ev = evaluate(agents[k].policy(), sc, motion=job.motion, episodes=job.eval_episodes, seed=job.eval_seed,

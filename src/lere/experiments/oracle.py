@@ -44,13 +44,9 @@ class TargetPolicy:
 
 def fm_score(env, targets: np.ndarray, seed: int) -> float:
     """S_ep of one FM episode flying toward ``targets`` from the layout of test seed ``seed``."""
-    policy = TargetPolicy(targets)
-    obs = env.reset_arrays(seed=seed)
-    policy.reset(env)
-    done = False
-    while not done:
-        obs, _, done, _ = env.step_arrays(policy.act(obs, env))
-    return float(env.episode_metrics()["S_ep"])
+    from lere.marl.rollout import run_policy_episode
+
+    return float(run_policy_episode(env, TargetPolicy(targets), seed).metrics["S_ep"])
 
 
 def search_layout(ctx: ReproContext, seed: int) -> tuple[np.ndarray, float, float, int]:

@@ -1,7 +1,7 @@
 """MADDPG under CTDE (Section VI-B): the paper's stacked per-UAV actors and centralized critics
 (``MADDPG``) and the default shared learner (``SharedMADDPG``: shared actor, agent-centred twin
 critic, residual heads on the Lloyd-PPA prior), training runs with checkpoints and exact resume, and
-evaluation of any policy on fixed test seeds.
+evaluation of any policy on fixed test seeds, all over one episode loop (``run_episode``).
 
     from lere.config import LereConfig
     from lere.marl import train, evaluate
@@ -15,9 +15,11 @@ from lere.marl.learner import LEARNERS, Learner, make_learner
 from lere.marl.maddpg import MADDPG, MaddpgPolicy
 from lere.marl.noise import GaussianNoise, OUNoise
 from lere.marl.replay import Batch, ReplayBuffer
+from lere.marl.rollout import Rollout, Transition, episode_seed, run_episode, run_policy_episode
 from lere.marl.shared import SharedMADDPG
 from lere.marl.trainer import TRAIN_PRESETS, TrainResult, apply_preset, load_run, resolve_reward, train
 
 __all__ = ["MADDPG", "SharedMADDPG", "Learner", "LEARNERS", "make_learner", "MaddpgPolicy", "ReplayBuffer", "Batch",
            "GaussianNoise", "OUNoise", "train", "TrainResult", "evaluate", "EvalResult", "t_interval", "load_run",
-           "TRAIN_PRESETS", "apply_preset", "resolve_reward"]
+           "TRAIN_PRESETS", "apply_preset", "resolve_reward", "run_episode", "run_policy_episode", "Rollout",
+           "Transition", "episode_seed"]

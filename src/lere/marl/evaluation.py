@@ -21,8 +21,9 @@ from scipy import stats as sps
 from lere.config import ScenarioConfig
 from lere.env import EpisodeRecord, Policy, UavCellFreeEnv
 from lere.env.uav_env import MOTIONS
+from lere.marl.rollout import run_policy_episode
 
-__all__ = ["EvalResult", "evaluate", "t_interval", "EpisodeTermStats", "STACKED_DISTANCE"]
+__all__ = ["EvalResult", "evaluate", "eval_row", "t_interval", "EpisodeTermStats", "STACKED_DISTANCE"]
 
 STACKED_DISTANCE = 50.0
 """[m] two UAVs closer than this at the end of an episode count as stacked (``stacked_fraction``)"""
@@ -171,14 +172,9 @@ def evaluate(policy: Policy, config: ScenarioConfig | None = None, motion: str =
 
         iterator = tqdm(seeds, desc=f"evaluate {getattr(policy, 'name', 'policy')} ({motion})", unit="ep")
     for s in iterator:
-        obs = env.reset_arrays(seed=s)
-        policy.reset(env)
         acc = EpisodeTermStats(env.n_agents)
-        done = False
-        while not done:
-            obs, rewards, done, info = env.step_arrays(policy.act(obs, env))
-            acc.add(rewards, info["reward_terms"])
-        metrics = env.episode_metrics()
+        metrics = run_policy_episode(env, policy, s,
+                                     on_step=lambda tr, acc=acc: acc.add(tr.rewards, tr.info["reward_terms"])).metrics
         summary = acc.summary()
         s_ep.append(metrics["S_ep"])
         per_ep.append(metrics["PER_ep"])
@@ -195,3 +191,12 @@ def evaluate(policy: Policy, config: ScenarioConfig | None = None, motion: str =
                       terms=tuple(terms), closest_pair=np.asarray(closest),
                       records=tuple(records) if keep_records else None,
                       n_antennas=config.radio.n_antennas, realizations=int(realizations))
+
+
+def eval_row(result: EvalResult) -> dict[str, Any]:
+    """A periodic evaluation: the metric summaries plus the reward terms averaged over the test episodes."""
+    summary = result.summary()
+    row = {k: summary[k] for k in ("S_ep_mean", "S_ep_ci95", "PER_ep_mean", "PER_ep_ci95", "return_mean")}
+    keys = [k for k in result.terms[0] if k != "return"]
+    row.update({k: float(np.mean([t[k] for t in result.terms])) for k in keys})
+    return row

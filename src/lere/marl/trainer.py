@@ -39,10 +39,12 @@ from lere.config import PAPER_MADDPG, LereConfig, config_from_dict, config_to_di
 from lere.env import UavCellFreeEnv
 from lere.env.uav_env import MOTIONS
 from lere.io import atomic_write, atomic_write_json, atomic_write_text
-from lere.marl.evaluation import EpisodeTermStats, EvalResult, evaluate
+from lere.marl.evaluation import EpisodeTermStats, EvalResult, eval_row, evaluate
 from lere.marl.learner import Learner, make_learner
 from lere.marl.plots import plot_learning_curve
 from lere.marl.replay import ReplayBuffer
+from lere.marl.rollout import (Transition, buffer_rng, episode_seed, periodic_test_seeds, run_episode,
+                               seed_everything)
 
 __all__ = ["TrainResult", "train", "load_run", "TRAIN_PRESETS", "apply_preset", "resolve_reward",
            "CHECKPOINT_FORMAT", "RUN_FORMAT"]
@@ -281,11 +283,6 @@ def _stored_reward(run_dir: Path, meta: Mapping[str, Any]) -> Any:
     return load_reward(path.read_text(encoding="utf-8"), name=name)
 
 
-def _episode_seed(seed: int, episode: int) -> int:
-    """Env seed of training episode ``episode``: independent of the test seeds' small integers."""
-    return int(np.random.SeedSequence([seed, 0x7EA1, episode]).generate_state(1, dtype=np.uint32)[0])
-
-
 def _check_device(device: str) -> torch.device:
     try:
         dev = torch.device(device)
@@ -356,17 +353,13 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
     total_episodes = int(episodes if episodes is not None else (meta["episodes"] if resume else mc.episodes))
 
     # ---- seeding: python, numpy (one Generator per object, from SeedSequence), torch -----------------
-    random.seed(seed)
-    torch.manual_seed(seed)
-    if threads is not None:
-        torch.set_num_threads(threads)
+    seed_everything(seed, threads)
 
     env = UavCellFreeEnv(config.scenario, motion=motion, reward=reward_obj)
     agent = make_learner(config.scenario, mc, device=dev, seed=int(seed))
     buffer = ReplayBuffer(mc.buffer_size, env.n_agents, env.obs_dim, env.action_dim,
-                          rng=np.random.default_rng(np.random.SeedSequence([int(seed), 2])))
-    test_seeds = tuple(range(mc.eval_seed, mc.eval_seed + mc.eval_episodes)) if eval_seeds is None \
-        else tuple(int(s) for s in eval_seeds)
+                          rng=buffer_rng(seed))
+    test_seeds = periodic_test_seeds(mc, eval_seeds)
     if not test_seeds or any(s < 0 for s in test_seeds):
         raise ValueError(f"eval_seeds must be a non-empty sequence of non-negative integers, got {eval_seeds!r}")
 
@@ -409,7 +402,7 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
                 result = evaluate(agent.policy(), config.scenario, motion=motion, seeds=test_seeds,
                                   realizations=config.scenario.radio.realizations, reward=reward_obj,
                                   keep_records=done_all)
-                evaluations.append({"episode": episode + 1, **_eval_row(result)})
+                evaluations.append({"episode": episode + 1, **eval_row(result)})
                 if done_all:
                     final_eval = result
             if tb is not None:
@@ -458,42 +451,29 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
                        wall_time=wall, final_eval=final_eval, stopped_early=stopped, metadata=run_meta)
 
 
-def _eval_row(result: EvalResult) -> dict[str, Any]:
-    """A periodic evaluation: the metric summaries plus the reward terms averaged over the test episodes."""
-    summary = result.summary()
-    row = {k: summary[k] for k in ("S_ep_mean", "S_ep_ci95", "PER_ep_mean", "PER_ep_ci95", "return_mean")}
-    keys = [k for k in result.terms[0] if k not in ("return",)]
-    row.update({k: float(np.mean([t[k] for t in result.terms])) for k in keys})
-    return row
-
-
 def _run_episode(env: UavCellFreeEnv, agent: Learner, buffer: ReplayBuffer, episode: int, seed: int,
                  env_steps: int) -> dict[str, Any]:
     """One exploration episode with its updates; returns the episode's history row."""
     mc = agent.config
     t0 = time.perf_counter()
-    obs = env.reset_arrays(seed=_episode_seed(seed, episode))
     acc = EpisodeTermStats(env.n_agents)
     losses: dict[str, list[float]] = {}
-    done = False
-    step = env_steps
-    while not done:
-        actions = agent.behaviour_action(obs, step)
-        next_obs, rewards, done, info = env.step_arrays(actions)
-        # Episodes end only by the time limit T (truncation): the transition bootstraps.
-        buffer.add(obs, actions, rewards, next_obs)
-        acc.add(rewards, info["reward_terms"])
-        step += 1
-        if agent.update_due(step, len(buffer)):
+
+    def on_step(tr: Transition) -> None:
+        buffer.add(tr.obs, tr.actions, tr.rewards, tr.next_obs)
+        acc.add(tr.rewards, tr.info["reward_terms"])
+        if agent.update_due(env_steps + tr.t + 1, len(buffer)):
             for _ in range(mc.updates_per_round):
                 for key, value in agent.update(buffer.sample(mc.batch_size)).items():
                     losses.setdefault(key, []).append(value)
-        obs = next_obs
+
+    # env.t is the slot about to run, so env_steps + env.t counts the run's steps before this one
+    rollout = run_episode(env, lambda obs: agent.behaviour_action(obs, env_steps + env.t),
+                          episode_seed(seed, episode), on_step=on_step)
     elapsed = time.perf_counter() - t0
-    metrics = env.episode_metrics()
-    row: dict[str, Any] = {"episode": episode + 1, "S_ep": metrics["S_ep"], "PER_ep": metrics["PER_ep"],
-                           **acc.summary(), "steps_per_s": (step - env_steps) / elapsed,
-                           "noise_std": agent.noise.std(episode),
+    row: dict[str, Any] = {"episode": episode + 1, "S_ep": rollout.metrics["S_ep"],
+                           "PER_ep": rollout.metrics["PER_ep"], **acc.summary(),
+                           "steps_per_s": rollout.slots / elapsed, "noise_std": agent.noise.std(episode),
                            "updates": agent.updates}
     for key in ("critic_loss", "actor_loss", "q_mean", "critic_grad_norm", "actor_grad_norm", "residual_rms"):
         row[key] = float(np.mean(losses[key])) if key in losses else None

@@ -1,0 +1,103 @@
+"""The one episode loop and the seeding every trainer shares.
+
+Training (:mod:`lere.marl.trainer`), relabelled group training (:mod:`lere.evolution.shared`),
+evaluation (:mod:`lere.marl.evaluation`), the RLAC bank and the oracle all step the env through
+:func:`run_episode`, so the order of act, step and bookkeeping, and with it every random draw, is
+the same everywhere. The seeding helpers are what makes a group of one candidate reproduce an
+independent training run exactly (docs/design.md "Conventions").
+"""
+
+from __future__ import annotations
+
+import random
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Transition", "Rollout", "run_episode", "run_policy_episode", "episode_seed", "seed_everything",
+           "buffer_rng", "periodic_test_seeds"]
+
+_EPISODE_STREAM = 0x7EA1  # keeps training-episode seeds apart from the small integers of the test seeds
+_BUFFER_STREAM = 2
+
+
+@dataclass(frozen=True)
+class Transition:
+    """One slot as the rollout saw it (``t``: the slot's index in the episode)."""
+
+    t: int
+    obs: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    next_obs: np.ndarray
+    done: bool
+    info: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """What one episode left: its slot count, ``env.episode_metrics()`` and the time spent in ``env.step_arrays``."""
+
+    slots: int
+    metrics: dict[str, float]
+    env_seconds: float
+
+
+def run_episode(env: Any, act: Callable[[np.ndarray], np.ndarray], seed: int | None = None,
+                on_step: Callable[[Transition], Any] | None = None,
+                on_reset: Callable[[Any], Any] | None = None) -> Rollout:
+    """Reset ``env`` with ``seed``, call ``on_reset(env)``, then until the time limit: ``act(obs)``, step,
+    ``on_step(transition)``. Episodes end only by truncation after T slots, so every transition bootstraps."""
+    obs = env.reset_arrays(seed=seed)
+    if on_reset is not None:
+        on_reset(env)
+    env_seconds = 0.0
+    t = 0
+    done = False
+    while not done:
+        actions = act(obs)
+        t0 = time.perf_counter()
+        next_obs, rewards, done, info = env.step_arrays(actions)
+        env_seconds += time.perf_counter() - t0
+        if on_step is not None:
+            on_step(Transition(t, obs, actions, rewards, next_obs, done, info))
+        obs = next_obs
+        t += 1
+    return Rollout(slots=t, metrics=env.episode_metrics(), env_seconds=env_seconds)
+
+
+def run_policy_episode(env: Any, policy: Any, seed: int | None = None,
+                       on_step: Callable[[Transition], Any] | None = None) -> Rollout:
+    """:func:`run_episode` for a :class:`lere.env.Policy` (``reset(env)``, ``act(obs, env)``)."""
+    return run_episode(env, lambda obs: policy.act(obs, env), seed, on_step=on_step, on_reset=policy.reset)
+
+
+def episode_seed(seed: int, episode: int) -> int:
+    """Env seed of training episode ``episode`` of a run seeded ``seed``."""
+    return int(np.random.SeedSequence([seed, _EPISODE_STREAM, episode]).generate_state(1, dtype=np.uint32)[0])
+
+
+def seed_everything(seed: int, threads: int | None = 1) -> None:
+    """Seed python's and torch's global generators for a training run; ``threads`` sets torch's (None: leave it)."""
+    import torch
+
+    random.seed(seed)
+    torch.manual_seed(seed)
+    if threads is not None:
+        torch.set_num_threads(threads)
+
+
+def buffer_rng(seed: int) -> np.random.Generator:
+    """The replay buffer's sampling generator of a run seeded ``seed``."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), _BUFFER_STREAM]))
+
+
+def periodic_test_seeds(config: Any, seeds: Sequence[int] | None = None) -> tuple[int, ...]:
+    """The periodic-evaluation test seeds: ``seeds`` when given, else ``eval_episodes`` seeds from
+    ``config.eval_seed`` (a ``MaddpgConfig``)."""
+    if seeds is None:
+        return tuple(range(config.eval_seed, config.eval_seed + config.eval_episodes))
+    return tuple(int(s) for s in seeds)
