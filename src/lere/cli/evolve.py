@@ -112,7 +112,7 @@ def _config(args: argparse.Namespace):
 def run(args: argparse.Namespace) -> int:
     from lere.config import load_config
     from lere.evolution import run_eureka, run_lere
-    from lere.evolution.loop import tied_text
+    from lere.evolution.report import tied_text
 
     check_device(args.device)
     if args.resume is not None:
@@ -130,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError("--out DIR is required (or --resume RUN)")
         out = Path(args.out)
         if (out / "run.json").is_file():  # the loop's own refusal speaks of resume=True
-            from lere.evolution.loop import RUN_FORMAT
+            from lere.evolution.records import RUN_FORMAT
 
             try:
                 is_evolution = json.loads((out / "run.json").read_text(encoding="utf-8")).get("format") == RUN_FORMAT

@@ -16,12 +16,14 @@ from lere.evolution.designers import (DESIGNERS, Budget, BudgetExceeded, Designe
                                       OpenAIDesigner, make_designer)
 from lere.evolution.extract import Extraction, extract_reward_code
 from lere.evolution.history import HistoryContext, RoundEntry
-from lere.evolution.loop import EvolutionResult, load_result, run_eureka, run_lere
+from lere.evolution.loop import run_eureka, run_lere
+from lere.evolution.methods import METHODS, EurekaMethod, EvolutionMethod, LereMethod
 from lere.evolution.offline import OfflineDesigner
+from lere.evolution.records import EvolutionResult, load_result
 from lere.evolution.rlac import EpisodeBank, RlacResult, ScreenResult, rlac_check, screen_candidate
 
-__all__ = ["run_lere", "run_eureka", "load_result", "EvolutionResult", "DESIGNERS", "make_designer",
-           "OpenAIDesigner", "OfflineDesigner", "DesignRequest", "DesignReply", "DesignerError", "BudgetExceeded",
-           "Budget", "BACKENDS", "LocalBackend", "RayBackend", "TrainJob", "run_job", "extract_reward_code",
-           "Extraction", "HistoryContext", "RoundEntry", "EpisodeBank", "RlacResult", "ScreenResult", "rlac_check",
-           "screen_candidate"]
+__all__ = ["run_lere", "run_eureka", "load_result", "EvolutionResult", "EvolutionMethod", "LereMethod", "EurekaMethod",
+           "METHODS", "DESIGNERS", "make_designer", "OpenAIDesigner", "OfflineDesigner", "DesignRequest", "DesignReply",
+           "DesignerError", "BudgetExceeded", "Budget", "BACKENDS", "LocalBackend", "RayBackend", "TrainJob", "run_job",
+           "extract_reward_code", "Extraction", "HistoryContext", "RoundEntry", "EpisodeBank", "RlacResult",
+           "ScreenResult", "rlac_check", "screen_candidate"]

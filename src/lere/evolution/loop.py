@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
-import json
 import logging
 import time
 from collections.abc import Mapping
@@ -43,10 +42,11 @@ from lere.evolution.context import system_message
 from lere.evolution.designers import (Budget, BudgetExceeded, Designer, DesignerError, DesignerUnreachable,
                                       DesignRequest, make_designer)
 from lere.evolution.extract import extract_reward_code
-from lere.evolution.feedback import (eureka_reflection, execution_feedback, logic_feedback, macro_feedback,
-                                     micro_feedback)
+from lere.evolution.feedback import execution_feedback, logic_feedback, macro_feedback, micro_feedback
 from lere.evolution.history import HistoryContext, RoundEntry
-from lere.evolution.prompts import fill
+from lere.evolution.methods import EvolutionMethod, make_method
+from lere.evolution.records import RUN_FORMAT, TIE_S_EP, Candidate, EvolutionResult, load_result, read_json
+from lere.evolution.report import candidates_csv, plot_rounds, render_report
 from lere.evolution.rlac import EpisodeBank, ScreenResult, screen_candidate
 from lere.io import atomic_write_json, atomic_write_text
 
@@ -54,88 +54,9 @@ __all__ = ["EvolutionResult", "run_lere", "run_eureka", "load_result", "RUN_FORM
 
 log = logging.getLogger("lere.evolution")
 
-RUN_FORMAT = "lere-evolution-run-v1"
-TIE_S_EP = 1e-3
-"""candidates whose evaluation S_ep differ by less [bit/s/Hz] are reported as tied: the 4 significant digits
-shown, and far below the spread over a few test episodes"""
-_FOCUS = ("the team SE objective and the interference it suffers", "the individual SE contribution of each UAV",
-          "the flight executability of the commanded targets")
-
-
-@dataclass
-class EvolutionResult:
-    """What an evolution run produced (also ``result.json`` in the run directory)."""
-
-    method: str
-    out: Path
-    designer: str
-    is_llm: bool
-    best_name: str | None
-    """R_opt's candidate name (None when no candidate ever trained)"""
-    best_code: str | None
-    """R_opt as reward code"""
-    best_metrics: dict[str, Any]
-    """{"S_ep", "PER_ep", "round"} of R_opt's policy on the test seeds"""
-    best_policy_dir: Path | None
-    """the training run of R_opt's policy (``checkpoint.pt``; load with ``lere.marl.load_run``)"""
-    rounds: list[dict[str, Any]]
-    """per round: candidates (reply, screening, training), R_i*, feedback (text and data)"""
-    accounting: dict[str, Any]
-    """queries, prompt/completion tokens, generated, executable, executability rate, RLAC pass rate, wall time"""
-    status: str = "complete"
-    """"complete", "budget_exhausted" or "failed\""""
-    error: str | None = None
-    """why a failed run stopped (the designer's connection error)"""
-
-    @property
-    def per_round_best(self) -> list[dict[str, Any] | None]:
-        """R_i* of every round: {"name", "S_ep", "PER_ep"} (None for a round where nothing trained)."""
-        out = []
-        for r in self.rounds:
-            b = r.get("best")
-            out.append(None if b is None else {"round": r["round"], "name": b["name"], "S_ep": b["S_ep"],
-                                               "PER_ep": b["PER_ep"], "tied_with": b.get("tied_with", [])})
-        return out
-
-    def to_json(self) -> dict[str, Any]:
-        return {"format": RUN_FORMAT, "method": self.method, "out": str(self.out), "designer": self.designer,
-                "is_llm": self.is_llm, "best_name": self.best_name, "best_code": self.best_code,
-                "best_metrics": self.best_metrics,
-                "best_policy_dir": None if self.best_policy_dir is None else str(self.best_policy_dir),
-                "per_round_best": self.per_round_best, "accounting": self.accounting, "status": self.status,
-                "error": self.error, "rounds": self.rounds}
-
-
-def load_result(out: str | Path) -> EvolutionResult:
-    """Read ``result.json`` of a finished run."""
-    path = Path(out) / "result.json"
-    if not path.is_file():
-        raise FileNotFoundError(f"{str(out)!r} holds no finished evolution run (no result.json)")
-    d = json.loads(path.read_text(encoding="utf-8"))
-    return EvolutionResult(method=d["method"], out=Path(d["out"]), designer=d["designer"], is_llm=d["is_llm"],
-                           best_name=d["best_name"], best_code=d["best_code"], best_metrics=d["best_metrics"],
-                           best_policy_dir=None if d["best_policy_dir"] is None else Path(d["best_policy_dir"]),
-                           rounds=d["rounds"], accounting=d["accounting"], status=d["status"],
-                           error=d.get("error"))
-
-
-def _read(path: Path) -> Any:
-    return json.loads(path.read_text(encoding="utf-8"))
-
 
 def _designer_label(designer: Designer) -> str:
     return designer.name if designer.is_llm else f"{designer.name} (rule-based, not an LLM)"
-
-
-@dataclass
-class _Candidate:
-    index: int
-    name: str
-    folder: Path
-    reply: dict[str, Any] | None = None
-    screen: dict[str, Any] | None = None
-    outcome: dict[str, Any] | None = None
-    code: str | None = None
 
 
 @dataclass
@@ -152,22 +73,22 @@ class _Run:
     bank: EpisodeBank | None = None
     wall_before: float = 0.0
     started: float = field(default_factory=time.time)
+    method: EvolutionMethod = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.method = make_method(self.config.evolution)
 
     # ---- bookkeeping -------------------------------------------------------------------------
     @property
     def evo(self) -> Any:
         return self.config.evolution
 
-    @property
-    def method(self) -> str:
-        return self.evo.method
-
     def wall(self) -> float:
         return self.wall_before + time.time() - self.started
 
     def save_run_json(self, status: str) -> None:
         atomic_write_json(self.out / "run.json", {
-            "format": RUN_FORMAT, "method": self.method, "seed": self.seed, "designer": self.designer.name,
+            "format": RUN_FORMAT, "method": self.method.name, "seed": self.seed, "designer": self.designer.name,
             "designer_label": _designer_label(self.designer), "is_llm": self.designer.is_llm,
             "trainer": self.trainer, "status": status, "wall_s": self.wall()})
 
@@ -178,66 +99,20 @@ class _Run:
     def system(self) -> str:
         return system_message(self.config.scenario, self.evo.motion)
 
-    def _hint(self, c: int, n: int) -> str:
-        if n == 1:
-            return ""
-        return f" Make this candidate differ from the others of the round by emphasising {_FOCUS[c % len(_FOCUS)]}."
-
-    def _prev(self, r: int) -> dict[str, Any]:
-        return _read(self.out / "rounds" / f"r{r - 1}" / "round.json")
+    def _prev(self, r: int) -> dict[str, Any] | None:
+        return None if r == 0 else read_json(self.out / "rounds" / f"r{r - 1}" / "round.json")
 
     def _structured_feedback(self, r: int) -> dict[str, Any] | None:
-        if r == 0:
-            return None
         prev = self._prev(r)
-        fb = prev["feedback"]
-        latest = prev["best"]
-        opt = self.history.opt
-        base: Mapping[str, Any] | None = latest
-        if self.method == "lere" and self.evo.context and opt is not None and (
-                latest is None or opt.s_ep > latest["S_ep"]):
-            base = {"name": opt.best_name, "code": opt.best_code, "S_ep": opt.s_ep, "PER_ep": opt.per_ep}
+        if prev is None:
+            return None
         tried = [c["code"] for i in range(r) for c in self._prev(i + 1)["candidates"] if c["code"] is not None]
+        opt = self.history.opt
         # rounds since R_opt last improved (0: the last round produced it)
         stagnation = 0 if opt is None else r - 1 - opt.round_index
-        if self.method == "eureka":
-            return {"base": base, "macro": fb.get("macro"), "execution": fb.get("execution", []),
-                    "tried": tried, "stagnation": stagnation}
-        return {"tried": tried, "stagnation": stagnation, "base": base,
-                "macro": fb.get("macro") if self.evo.macro else None,
-                "micro": fb.get("micro") if self.evo.micro else None,
-                "logic": fb.get("logic", []) if self.evo.logic else [],
-                "execution": fb.get("execution", [])}
+        return self.method.structured_feedback(prev, self.history, tried, stagnation)
 
-    def _user_message(self, r: int, c: int, n: int) -> str:
-        if self.method == "eureka":
-            if r == 0:
-                return fill("eureka_initial", candidate_index=c + 1, n_candidates=n)
-            prev = self._prev(r)
-            best = prev["best"]
-            execution = "\n".join(e["text"] for e in prev["feedback"].get("execution", []))
-            if best is None:
-                return (fill("eureka_initial", candidate_index=c + 1, n_candidates=n)
-                        + "\nNone of the previous round's rewards trained. Errors:\n" + execution)
-            counts = prev["counts"]
-            summary = (f"Of {counts['generated']} generated rewards, {counts['executable']} were executable and "
-                       f"{counts['trained']} trained; the best by evaluation S_ep was {best['name']} "
-                       f"(S_ep {best['S_ep']:.4g} bit/s/Hz, PER_ep {best['PER_ep']:.4g}).")
-            reflection = prev["feedback"].get("eureka", {}).get("text", "")
-            return fill("eureka_reflection", summary=summary, code=best["code"].strip(), reflection=reflection,
-                        candidate_index=c + 1, n_candidates=n)
-        if r == 0:
-            return fill("planner", candidate_index=c + 1, n_candidates=n, diversity_hint=self._hint(c, n))
-        prev = self._prev(r)
-        kinds = [k for k in ("logic", "macro", "micro") if getattr(self.evo, k)]
-        execution = "\n".join(e["text"] for e in prev["feedback"].get("execution", []))
-        best = prev["best"]
-        return fill("reflection", round_index=r, best_name=best["name"] if best else "none (nothing trained)",
-                    history=self.history.render(kinds, context=self.evo.context),
-                    execution=(execution + "\n") if execution else "", candidate_index=c + 1, n_candidates=n,
-                    diversity_hint=self._hint(c, n))
-
-    def design(self, r: int, cands: list[_Candidate]) -> bool:
+    def design(self, r: int, cands: list[Candidate]) -> bool:
         """Replies for every candidate without one; False when the budget stopped the round."""
         n = len(cands)
         system = None
@@ -245,14 +120,15 @@ class _Run:
         for cand in cands:
             path = cand.folder / "reply.json"
             if path.is_file():
-                cand.reply = _read(path)
+                cand.reply = read_json(path)
                 continue
             if system is None:
                 system = self.system()
                 feedback = self._structured_feedback(r)
             messages = ({"role": "system", "content": system},
-                        {"role": "user", "content": self._user_message(r, cand.index, n)})
-            request = DesignRequest(method=self.method, round_index=r, candidate_index=cand.index, n_candidates=n,
+                        {"role": "user", "content": self.method.user_message(r, cand.index, n, self._prev(r),
+                                                                             self.history)})
+            request = DesignRequest(method=self.method.name, round_index=r, candidate_index=cand.index, n_candidates=n,
                                     messages=messages, feedback=feedback, seed=self.seed)
             try:
                 reply = self.designer.propose(request)
@@ -280,14 +156,14 @@ class _Run:
             return None
         return default_check_records() + self.bank.check_steps(1)
 
-    def screen(self, cands: list[_Candidate]) -> None:
+    def screen(self, cands: list[Candidate]) -> None:
         records = None
         for cand in cands:
             if cand.reply is None or not cand.reply["ok"]:
                 continue
             path = cand.folder / "screen.json"
             if path.is_file():
-                cand.screen = _read(path)
+                cand.screen = read_json(path)
             else:
                 ext = extract_reward_code(cand.reply["text"], cand.reply["finish_reason"])
                 extraction = {"stage": ext.stage, "reason": ext.reason, "blocks": ext.blocks}
@@ -298,14 +174,14 @@ class _Run:
                     if records is None:
                         records = self.check_records()
                     result = screen_candidate(ext.code, cand.name, self.bank, self.evo.rlac_well_fraction,
-                                              run_rlac=self.method == "lere", check_records=records)
+                                              run_rlac=self.method.rlac, check_records=records)
                 cand.screen = {"extraction": extraction, **result.to_json()}
                 atomic_write_json(path, cand.screen)
             if (cand.folder / "reward.py").is_file():
                 cand.code = (cand.folder / "reward.py").read_text(encoding="utf-8")
 
     # ---- training ------------------------------------------------------------------------------
-    def train(self, cands: list[_Candidate]) -> None:
+    def train(self, cands: list[Candidate]) -> None:
         jobs = []
         for cand in cands:
             if cand.screen is None or not cand.screen["passed"]:
@@ -315,7 +191,7 @@ class _Run:
                            eval_episodes=self.evo.eval_episodes, eval_seed=self.config.maddpg.eval_seed,
                            motion=self.evo.motion, trainer=self.trainer, device=self.device)
             if job.result_path.is_file():
-                cand.outcome = _read(job.result_path)
+                cand.outcome = read_json(job.result_path)
             else:
                 jobs.append((cand, job))
         if not jobs:
@@ -344,7 +220,7 @@ class _Run:
         for (cand, _), result in zip(jobs, results):
             cand.outcome = result
 
-    def _train_shared(self, jobs: list[tuple[_Candidate, TrainJob]]) -> None:
+    def _train_shared(self, jobs: list[tuple[Candidate, TrainJob]]) -> None:
         """One group job: the candidates share relabelled transitions (``evolution.relabel``)."""
         from lere.evolution.shared import GROUP_TRAINER
 
@@ -366,7 +242,7 @@ class _Run:
         self.save_run_json("running")
 
     # ---- feedback and selection ----------------------------------------------------------------
-    def summarize(self, r: int, cands: list[_Candidate]) -> dict[str, Any]:
+    def summarize(self, r: int, cands: list[Candidate]) -> dict[str, Any]:
         from lere.env.record import EpisodeRecord
         from lere.rewards.loader import load_reward
 
@@ -398,8 +274,7 @@ class _Run:
                 fb["macro"] = macro_feedback(best.name, o["evaluations"], self.evo.train_episodes,
                                              self.config.scenario.n_uavs)
                 texts["macro"] = fb["macro"]["text"]
-                if self.method == "eureka":
-                    fb["eureka"] = eureka_reflection(best.name, o["evaluations"])
+                fb.update(self.method.reflection(best.name, o["evaluations"]))
             records = [EpisodeRecord.load(best.folder / "job" / p) for p in o.get("eval_records", [])]
             if records:
                 reward = load_reward(best.code, name=best.name)
@@ -420,38 +295,18 @@ class _Run:
                   "rlac_passed": sum(1 for c in executable if c.screen["rlac"] is not None and c.screen["rlac"]["passed"]),
                   "trained": len(ok)}
         return {"round": r, "complete": True, "best": best_record, "counts": counts, "feedback": fb,
-                "entry": entry.to_json(), "candidates": [self._candidate_summary(c) for c in cands]}
-
-    @staticmethod
-    def _candidate_summary(c: _Candidate) -> dict[str, Any]:
-        rep, s, o = c.reply, c.screen, c.outcome
-        return {"name": c.name,
-                "designer_ok": None if rep is None else rep["ok"],
-                "designer_error": None if rep is None or rep["ok"] else rep["error"],
-                "finish_reason": None if rep is None or not rep["ok"] else rep["finish_reason"],
-                "prompt_tokens": 0 if rep is None else rep["prompt_tokens"],
-                "completion_tokens": 0 if rep is None else rep["completion_tokens"],
-                "notes": [] if rep is None or not rep["ok"] else rep.get("notes", []),
-                "code": c.code,
-                "executable": None if s is None else s["executable"],
-                "screen_stage": None if s is None else s["stage"], "screen_reason": None if s is None else s["reason"],
-                "rlac_passed": None if s is None or s["rlac"] is None else s["rlac"]["passed"],
-                "rlac_margin": None if s is None or s["rlac"] is None else s["rlac"]["margin"],
-                "train_status": None if o is None else o["status"],
-                "train_error": None if o is None else o.get("error"),
-                "S_ep": None if o is None else o.get("S_ep"), "PER_ep": None if o is None else o.get("PER_ep"),
-                "train_wall_s": None if o is None else o.get("wall_s")}
+                "entry": entry.to_json(), "candidates": [c.summary() for c in cands]}
 
     # ---- the loop ------------------------------------------------------------------------------
     def run(self) -> EvolutionResult:
         evo = self.evo
         n_rounds, per_round = evo.rounds + 1, evo.per_round
-        log.info("%s evolution: %d round(s) x %d candidate(s), designer %s", self.method.upper(), n_rounds,
+        log.info("%s evolution: %d round(s) x %d candidate(s), designer %s", self.method.name.upper(), n_rounds,
                  per_round, _designer_label(self.designer))
         hist_path = self.out / "history.json"
         if hist_path.is_file():
-            self.history = HistoryContext.from_json(_read(hist_path))
-        if self.method == "lere" and self.bank is None:
+            self.history = HistoryContext.from_json(read_json(hist_path))
+        if self.method.rlac and self.bank is None:
             from lere.evolution.bank import collect_bank
 
             self.bank = collect_bank(self.config, self.out / "bank", seed=self.seed, progress=self.progress)
@@ -460,7 +315,7 @@ class _Run:
             rdir = self.out / "rounds" / f"r{r}"
             if (rdir / "round.json").is_file():
                 continue
-            cands = [_Candidate(c, self.candidate_name(r, c), rdir / f"c{c}") for c in range(per_round)]
+            cands = [Candidate(c, self.candidate_name(r, c), rdir / f"c{c}") for c in range(per_round)]
             try:
                 finished = self.design(r, cands)
             except DesignerUnreachable as exc:
@@ -499,7 +354,7 @@ class _Run:
         rounds = []
         for rdir in sorted((self.out / "rounds").glob("r*"), key=lambda p: int(p.name[1:])):
             if (rdir / "round.json").is_file():
-                rounds.append(_read(rdir / "round.json"))
+                rounds.append(read_json(rdir / "round.json"))
         if status == "complete" and any(c["designer_ok"] is None for r in rounds for c in r["candidates"]):
             status = "budget_exhausted"  # some candidate was never requested (also after a resume)
         opt = self.history.opt
@@ -521,126 +376,12 @@ class _Run:
             "wall_s": self.wall(),
         }
         return EvolutionResult(
-            method=self.method, out=self.out, designer=self.designer.name, is_llm=self.designer.is_llm,
+            method=self.method.name, out=self.out, designer=self.designer.name, is_llm=self.designer.is_llm,
             best_name=None if best is None else best["name"], best_code=None if best is None else best["code"],
             best_metrics={} if best is None else {"S_ep": best["S_ep"], "PER_ep": best["PER_ep"],
                                                   "round": opt.round_index},
             best_policy_dir=None if best is None else Path(best["policy_dir"]), rounds=rounds,
             accounting=accounting, status=status, error=error)
-
-
-_CSV_COLUMNS = ("round", "name", "executable", "screen_stage", "rlac_passed", "rlac_margin", "train_status",
-                "S_ep", "PER_ep", "train_wall_s", "prompt_tokens", "completion_tokens")
-
-
-def candidates_csv(result: EvolutionResult) -> str:
-    """One row per candidate: screening, training and metrics."""
-    import csv
-    import io
-
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(_CSV_COLUMNS)
-    for r in result.rounds:
-        for c in r["candidates"]:
-            writer.writerow([r["round"], *("" if c[k] is None else c[k] for k in _CSV_COLUMNS[1:])])
-    return buf.getvalue()
-
-
-def plot_rounds(result: EvolutionResult, path: Path) -> None:
-    """Evaluation S_ep and PER_ep of every trained candidate per round, R_i* joined by a line."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from lere.io import atomic_write_bytes
-
-    fig, (ax_s, ax_p) = plt.subplots(1, 2, figsize=(9, 3.5))
-    for r in result.rounds:
-        pts = [c for c in r["candidates"] if c["S_ep"] is not None]
-        ax_s.scatter([r["round"]] * len(pts), [c["S_ep"] for c in pts], color="0.6", s=14)
-        ax_p.scatter([r["round"]] * len(pts), [c["PER_ep"] for c in pts], color="0.6", s=14)
-    best = [b for b in result.per_round_best if b is not None]
-    ax_s.plot([b["round"] for b in best], [b["S_ep"] for b in best], "o-", color="C0", label="R_i*")
-    ax_p.plot([b["round"] for b in best], [b["PER_ep"] for b in best], "o-", color="C1", label="R_i*")
-    ax_s.set(xlabel="round (0 = initial)", ylabel="test S_ep [bit/s/Hz]", title=f"{result.method.upper()}: SE")
-    ax_p.set(xlabel="round (0 = initial)", ylabel="test PER_ep [-]", title=f"{result.method.upper()}: PER")
-    for ax in (ax_s, ax_p):
-        ax.xaxis.get_major_locator().set_params(integer=True)
-        # an offset axis ("+3.1e0") draws a 1e-4 difference as a tall step
-        ax.ticklabel_format(axis="y", useOffset=False)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="best")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
-
-
-def best_ties(result: EvolutionResult) -> list[str]:
-    """The candidates of R_opt's round that its evaluation S_ep cannot be told from."""
-    m = result.best_metrics
-    return next((b["tied_with"] for b in result.per_round_best
-                 if b is not None and b["round"] == m.get("round") and b["name"] == result.best_name), [])
-
-
-def tied_text(names: list[str]) -> str:
-    """Says that R_i* was picked among candidates the evaluation cannot tell apart."""
-    return (f"tied with {', '.join(names)}: evaluation S_ep within {TIE_S_EP:g} bit/s/Hz, which the test episodes "
-            "cannot tell apart; R_opt is merely the higher of them")
-
-
-def render_report(result: EvolutionResult) -> str:
-    """A Markdown summary of a run: accounting, R_opt and the best reward per round."""
-    a = result.accounting
-
-    def pct(x: float | None) -> str:
-        return "n/a" if x is None else f"{100 * x:.1f}%"
-
-    status = result.status if result.error is None else f"{result.status}: {result.error}"
-    lines = [f"# {result.method.upper()} reward evolution", "",
-             f"- designer: {a['designer']}", f"- status: {status}",
-             f"- LLM queries: {a['llm_queries']} (replies {a['replies']})",
-             f"- tokens: {a['prompt_tokens']} prompt + {a['completion_tokens']} completion = {a['total_tokens']}",
-             f"- executability rate: {pct(a['executability_rate'])} ({a['executable']}/{a['generated']})",
-             f"- RLAC pass rate: {pct(a['rlac_pass_rate'])} ({a['rlac_passed']}/{a['rlac_checked']})",
-             f"- candidates trained: {a['trained']}", f"- wall time: {a['wall_s']:.1f} s", ""]
-    lines += ["## Best reward per round", "", "| round | R_i* | S_ep [bit/s/Hz] | PER_ep |", "|---|---|---|---|"]
-    for r, b in zip(result.rounds, result.per_round_best):
-        name = "round 0 (initial)" if r["round"] == 0 else f"iter {r['round']}"
-        cells = ("-", "-", "-") if b is None else (b["name"], f"{b['S_ep']:.4g}", f"{b['PER_ep']:.4g}")
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    lines.append("")
-    if result.best_code is not None:
-        m = result.best_metrics
-        lines += [f"## R_opt = {result.best_name} (round {m['round']}; S_ep {m['S_ep']:.4g}, PER_ep {m['PER_ep']:.4g})",
-                  ""]
-        tied = best_ties(result)
-        if tied:
-            lines += [tied_text(tied), ""]
-        lines += [f"policy: `{result.best_policy_dir}`", "", "```python", result.best_code.rstrip(), "```", ""]
-    for r in result.rounds:
-        lines += [f"## Round {r['round']}", ""]
-        if r["best"] is not None:
-            lines += [f"R_{r['round']}* = {r['best']['name']}:", "", "```python", r["best"]["code"].rstrip(), "```", ""]
-        lines += ["| candidate | executable | RLAC | train | S_ep | PER_ep |", "|---|---|---|---|---|---|"]
-        for c in r["candidates"]:
-            rl = "-" if c["rlac_passed"] is None else ("pass" if c["rlac_passed"] else "fail")
-            ex = "-" if c["executable"] is None else ("yes" if c["executable"] else f"no ({c['screen_stage']})")
-            s = "-" if c["S_ep"] is None else f"{c['S_ep']:.4g}"
-            p = "-" if c["PER_ep"] is None else f"{c['PER_ep']:.4g}"
-            lines.append(f"| {c['name']} | {ex} | {rl} | {c['train_status'] or '-'} | {s} | {p} |")
-        lines.append("")
-        for kind in ("logic", "macro", "micro", "execution"):
-            text = r["entry"]["feedback"].get(kind)
-            if text:
-                lines += [f"<details><summary>{kind} feedback</summary>", "", "```text", text.rstrip(), "```",
-                          "", "</details>", ""]
-    return "\n".join(lines)
 
 
 def _start(config: LereConfig, out: Path, seed: int, resume: bool, designer: Designer | None, progress: bool,
@@ -651,7 +392,7 @@ def _start(config: LereConfig, out: Path, seed: int, resume: bool, designer: Des
     run_json = out / "run.json"
     wall_before = 0.0
     if run_json.is_file():
-        meta = _read(run_json)
+        meta = read_json(run_json)
         if meta.get("format") != RUN_FORMAT:
             raise ValueError(f"{run_json}: not an evolution run (format {meta.get('format')!r})")
         if not resume:
