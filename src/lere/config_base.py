@@ -1,0 +1,97 @@
+"""The field machinery of every config dataclass: ``param`` (a field with its doc and range) and validation.
+
+Shared by :mod:`lere.config_scenario` and :mod:`lere.config`; users import from :mod:`lere.config`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from dataclasses import field
+from typing import Any
+
+__all__ = ["ConfigError", "param"]
+
+
+class ConfigError(ValueError):
+    """A parameter is missing, of the wrong type, non-finite or outside its allowed range."""
+
+
+def param(default: Any, doc: str, lo: float | None = None, hi: float | None = None,
+          *, lo_open: bool = False, hi_open: bool = False, choices: tuple[str, ...] | None = None,
+          length: int | None = None) -> Any:
+    """A dataclass field with its documentation and the range ``__post_init__`` enforces."""
+    return field(default=default, metadata={
+        "doc": doc, "lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open,
+        "choices": choices, "length": length})
+
+
+def _range_text(meta: dict) -> str:
+    lo, hi = meta["lo"], meta["hi"]
+    # an unbounded side is open: infinities are never allowed (every value must be finite)
+    left = "(" if meta["lo_open"] or lo is None else "["
+    right = ")" if meta["hi_open"] or hi is None else "]"
+    return f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
+
+
+def _check_scalar(owner: str, name: str, value: Any, kind: type, meta: dict) -> None:
+    where = f"{owner}.{name}"
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where} must be a bool, got {value!r}")
+        return
+    if kind is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where} must be a string, got {value!r}")
+        if meta["choices"] is not None and value not in meta["choices"]:
+            raise ConfigError(f"{where} = {value!r} is not one of {list(meta['choices'])}")
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{where} must be a number, got {value!r}")
+    if kind is int and not isinstance(value, int):
+        raise ConfigError(f"{where} must be an integer, got {value!r}")
+    if not math.isfinite(value):
+        raise ConfigError(f"{where} = {value!r} must be finite; allowed range {_range_text(meta)}")
+    lo, hi = meta["lo"], meta["hi"]
+    bad_lo = lo is not None and (value <= lo if meta["lo_open"] else value < lo)
+    bad_hi = hi is not None and (value >= hi if meta["hi_open"] else value > hi)
+    if bad_lo or bad_hi:
+        raise ConfigError(f"{where} = {value!r} is outside the allowed range {_range_text(meta)}")
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    """Field types of a parameter dataclass, ``X | None`` read as ``X`` (None only ever means "take the
+    profile's value", resolved in ``__post_init__`` before validation)."""
+    out = {}
+    for name, kind in typing.get_type_hints(cls).items():
+        args = typing.get_args(kind)
+        if isinstance(kind, types.UnionType) and type(None) in args:
+            kind = next(a for a in args if a is not type(None))
+        out[name] = kind
+    return out
+
+
+def _validate(obj: Any) -> None:
+    """Check every field of a parameter dataclass against its type and metadata."""
+    owner = type(obj).__name__
+    hints = _hints(type(obj))
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        kind = hints[f.name]
+        if dataclasses.is_dataclass(kind):
+            if not isinstance(value, kind):
+                raise ConfigError(f"{owner}.{f.name} must be a {kind.__name__}, got {type(value).__name__}")
+            continue
+        meta = f.metadata
+        if typing.get_origin(kind) is tuple:
+            elem = typing.get_args(kind)[0]
+            if not isinstance(value, tuple):
+                raise ConfigError(f"{owner}.{f.name} must be a tuple, got {value!r}")
+            if meta.get("length") is not None and len(value) != meta["length"]:
+                raise ConfigError(f"{owner}.{f.name} must have {meta['length']} entries, got {len(value)}")
+            for i, v in enumerate(value):
+                _check_scalar(owner, f"{f.name}[{i}]", v, elem, meta)
+        else:
+            _check_scalar(owner, f.name, value, kind, meta)
