@@ -8,10 +8,10 @@ training budget per candidate; smoke and quick train with the default (shared) l
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
-from lere.config import PAPER_MADDPG, LereConfig, config_from_dict, config_to_dict
+from lere.config import PAPER_MADDPG, LereConfig
+from lere.presets import apply_overrides, get_preset
 
 __all__ = ["EVOLVE_PRESETS", "apply_evolve_preset"]
 
@@ -40,15 +40,6 @@ EVOLVE_PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
-def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for key, value in over.items():
-        out[key] = _merge(out[key], value) if isinstance(value, Mapping) else value
-    return out
-
-
 def apply_evolve_preset(config: LereConfig, preset: str) -> LereConfig:
-    """``config`` with the preset's overrides."""
-    if preset not in EVOLVE_PRESETS:
-        raise ValueError(f"preset {preset!r} is unknown; valid: {sorted(EVOLVE_PRESETS)}")
-    return config_from_dict(LereConfig, _merge(config_to_dict(config), EVOLVE_PRESETS[preset]))
+    """``config`` with the preset's overrides (:mod:`lere.presets`)."""
+    return apply_overrides(config, get_preset(EVOLVE_PRESETS, preset))

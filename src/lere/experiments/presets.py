@@ -13,6 +13,7 @@ from types import MappingProxyType
 from typing import Any
 
 from lere.config import PAPER_MADDPG
+from lere.presets import get_preset as lookup
 
 __all__ = ["ReproducePreset", "PRESETS", "get_preset"]
 
@@ -82,7 +83,4 @@ PRESETS: dict[str, ReproducePreset] = {
 
 def get_preset(name: str) -> ReproducePreset:
     """The preset called ``name``; an unknown name lists the valid ones."""
-    try:
-        return PRESETS[name]
-    except KeyError:
-        raise ValueError(f"preset {name!r} is unknown; valid presets: {sorted(PRESETS)}") from None
+    return lookup(PRESETS, name)

@@ -1,7 +1,8 @@
-"""MADDPG training runs: the loop, the run directory, checkpoints and exact resume.
+"""MADDPG training runs: the loop over episodes, periodic evaluation, checkpoints and exact resume.
 
-Laid out like CleanRL's single-file trainers: resolve the inputs, seed everything in one block, set
-up env / learner / buffer, then loop episodes -> slots -> (act, step, store, update). Per episode
+Resolve the inputs, seed everything in one block, set up env / learner / buffer, then loop episodes
+(each one :func:`lere.marl.rollout.run_episode`: act, step, store, update). The run directory's files
+and the checkpoint format are :mod:`lere.marl.rundir`; the presets :mod:`lere.marl.presets`. Per episode
 the history gets S_ep, PER_ep, the cooperative return, steps/s, every reward component's mean and
 variance across agents (the evolution engine's macro feedback) and the mean losses.
 
@@ -18,16 +19,9 @@ from there to the same result as an uninterrupted run (when the buffer is saved)
 
 from __future__ import annotations
 
-import csv
-import dataclasses
-import io
-import json
-import logging
 import math
-import random
-import shutil
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,59 +29,23 @@ from typing import Any
 import numpy as np
 import torch
 
-from lere.config import PAPER_MADDPG, LereConfig, config_from_dict, config_to_dict, load_config, save_config
+from lere.config import LereConfig, load_config, save_config
 from lere.env import UavCellFreeEnv
 from lere.env.uav_env import MOTIONS
-from lere.io import atomic_write, atomic_write_json, atomic_write_text
+from lere.io import atomic_write_json, atomic_write_text
 from lere.marl.evaluation import EpisodeTermStats, EvalResult, eval_row, evaluate
 from lere.marl.learner import Learner, make_learner
 from lere.marl.plots import plot_learning_curve
+from lere.marl.presets import TRAIN_PRESETS, apply_preset
 from lere.marl.replay import ReplayBuffer
 from lere.marl.rollout import (Transition, buffer_rng, episode_seed, periodic_test_seeds, run_episode,
                                seed_everything)
+from lere.marl.rundir import (CHECKPOINT_FORMAT, RUN_FORMAT, checkpoint_state, config_diff, load_checkpoint, mark_run,
+                              prepare_run_dir, read_run_json, restore_checkpoint, save_checkpoint, stored_reward,
+                              tensorboard_writer, write_metrics)
 
 __all__ = ["TrainResult", "train", "load_run", "TRAIN_PRESETS", "apply_preset", "resolve_reward",
            "CHECKPOINT_FORMAT", "RUN_FORMAT"]
-
-log = logging.getLogger("lere.marl")
-
-CHECKPOINT_FORMAT = "lere-maddpg-checkpoint-v1"
-RUN_FORMAT = "lere-train-run-v1"
-
-TRAIN_PRESETS: dict[str, dict[str, Any]] = {
-    # CI / tests: a few short episodes, small networks, few Monte Carlo draws; reaches the update branch.
-    "smoke": {"episodes": 3,
-              "scenario": {"episode_length": 10, "se_window": 2,
-                           "radio": {"realizations": 16, "eval_realizations": 16}},
-              "maddpg": {"hidden": (64, 64), "buffer_size": 2_000, "batch_size": 16, "warmup_steps": 10,
-                         "noise_decay_episodes": 3, "eval_every": 2, "eval_episodes": 1, "checkpoint_every": 1}},
-    # a quarter hour on one core with the default (shared) learner: full-length episodes, its defaults.
-    "quick": {"episodes": 400,
-              "maddpg": {"noise_decay_episodes": 200, "eval_every": 25, "eval_episodes": 5, "checkpoint_every": 10}},
-    # the paper's MADDPG (Section VI-B, PAPER_MADDPG: the Table's values) and T = 100; the episode budget
-    # and the exploration schedule are ours (not in the paper).
-    "paper": {"episodes": 2_000,
-              "maddpg": {**PAPER_MADDPG, "warmup_steps": 2_000, "noise_decay_episodes": 1_000, "eval_every": 50,
-                         "eval_episodes": 5, "checkpoint_every": 25}},
-}
-"""preset name -> {"episodes": n, "scenario": {...}, "maddpg": {...}} overrides of a LereConfig"""
-
-
-def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for key, value in over.items():
-        out[key] = _merge(out[key], value) if isinstance(value, Mapping) and isinstance(out.get(key), dict) else value
-    return out
-
-
-def apply_preset(config: LereConfig, preset: str) -> tuple[LereConfig, int]:
-    """``config`` with a preset's overrides, and the preset's episode count."""
-    if preset not in TRAIN_PRESETS:
-        raise ValueError(f"unknown preset {preset!r}; valid: {sorted(TRAIN_PRESETS)}")
-    table = TRAIN_PRESETS[preset]
-    over = {k: v for k, v in table.items() if k != "episodes"}
-    data = _merge(config_to_dict(config), over)
-    return config_from_dict(LereConfig, data), int(table["episodes"])
 
 
 def resolve_reward(reward: Any) -> Any:
@@ -132,157 +90,8 @@ class TrainResult:
 
 
 # ----------------------------------------------------------------------------------------------
-# run directory
-# ----------------------------------------------------------------------------------------------
-def _prepare_run_dir(out: Path, force: bool) -> None:
-    if out.exists() and not out.is_dir():
-        raise FileExistsError(f"out {str(out)!r} exists and is not a directory")
-    if out.is_dir() and any(out.iterdir()):
-        if not (out / "run.json").is_file():
-            raise FileExistsError(f"out {str(out)!r} is not empty and is not a LERE run directory; choose another "
-                                  "path (--force only replaces LERE runs)")
-        if not force:
-            raise FileExistsError(f"run directory {str(out)!r} already holds a run; pass force=True (--force) to "
-                                  "replace it or resume=True (--resume) to continue it")
-        shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
-
-
-def _mark_run(run_dir: Path, status: str, **extra: Any) -> None:
-    """Set run.json's status after the loop ended abnormally; the rest of it (episodes_done) still
-    describes the last checkpoint, which is what a resume starts from."""
-    meta = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))
-    atomic_write_json(run_dir / "run.json", {**meta, "status": status, **extra})
-
-
-def _read_run_json(run_dir: Path) -> dict[str, Any]:
-    path = run_dir / "run.json"
-    if not path.is_file():
-        raise FileNotFoundError(f"{str(run_dir)!r} is not a LERE run directory (no run.json)")
-    try:
-        meta = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: corrupted run.json: {exc}") from exc
-    if meta.get("format") != RUN_FORMAT:
-        raise ValueError(f"{path}: not a LERE training run (format {meta.get('format')!r}, expected {RUN_FORMAT!r})")
-    return meta
-
-
-def _load_checkpoint(path: Path) -> dict[str, Any]:
-    if not path.is_file():
-        raise FileNotFoundError(f"no checkpoint at {str(path)!r}")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises RuntimeError / UnpicklingError / EOFError on damage
-        raise ValueError(f"checkpoint {str(path)!r} is corrupted or not a LERE checkpoint: {exc}") from exc
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"checkpoint {str(path)!r} is not a LERE MADDPG checkpoint ({CHECKPOINT_FORMAT})")
-    return ckpt
-
-
-def _config_diff(a: Any, b: Any, prefix: str = "") -> list[str]:
-    out = []
-    for f in dataclasses.fields(a):
-        va, vb = getattr(a, f.name), getattr(b, f.name)
-        key = f"{prefix}{f.name}"
-        if dataclasses.is_dataclass(va):
-            out += _config_diff(va, vb, key + ".")
-        elif va != vb:
-            out.append(f"{key}: {va!r} (run) vs {vb!r} (given)")
-    return out
-
-
-def _write_metrics(run_dir: Path, history: list[dict[str, Any]], evaluations: list[dict[str, Any]]) -> None:
-    atomic_write_text(run_dir / "metrics.jsonl", "".join(json.dumps(_finite(h)) + "\n" for h in history))
-    atomic_write_text(run_dir / "evaluations.jsonl", "".join(json.dumps(_finite(e)) + "\n" for e in evaluations))
-    columns: list[str] = []
-    for row in history:
-        columns += [k for k in row if k not in columns]
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=columns, restval="", lineterminator="\n")
-    writer.writeheader()
-    for row in history:
-        writer.writerow({k: ("" if v is None else v) for k, v in row.items()})
-    atomic_write_text(run_dir / "metrics.csv", buf.getvalue())
-
-
-def _finite(obj: Any) -> Any:
-    """JSON-safe copy: NaN/inf become null."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    return obj
-
-
-def _tensorboard(run_dir: Path | None, announce: bool) -> Any:
-    if run_dir is None:
-        return None
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except ImportError:
-        # a warning when a person watches (progress on), so that one who expects tb/ learns why it is
-        # missing; evolution workers train quietly and would repeat it once per candidate
-        log.log(logging.WARNING if announce else logging.INFO, "tensorboard is not installed (pip install "
-                "'lere[tb]'): no TensorBoard events in tb/; metrics.csv and metrics.jsonl are written")
-        return None
-    return SummaryWriter(log_dir=str(run_dir / "tb"))
-
-
-# ----------------------------------------------------------------------------------------------
-# checkpoint
-# ----------------------------------------------------------------------------------------------
-def _checkpoint_state(agent: Learner, buffer: ReplayBuffer, save_buffer: bool, episode: int, env_steps: int,
-                      history: list[dict[str, Any]], evaluations: list[dict[str, Any]]) -> dict[str, Any]:
-    buf = buffer.state_dict(include_data=save_buffer)
-    if save_buffer:
-        buf["data"] = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in buf["data"].items()}
-    return {"format": CHECKPOINT_FORMAT, "episode": episode, "env_steps": env_steps, "agent": agent.state_dict(),
-            "buffer": buf, "history": _finite(history), "evaluations": _finite(evaluations),
-            "python_random": random.getstate(), "torch_rng": torch.get_rng_state()}
-
-
-def _save_checkpoint(path: Path, state: dict[str, Any]) -> None:
-    atomic_write(path, lambda fh: torch.save(state, fh))
-
-
-def _restore(ckpt: dict[str, Any], agent: Learner, buffer: ReplayBuffer) -> None:
-    agent.load_state_dict(ckpt["agent"])
-    buf = dict(ckpt["buffer"])
-    if "data" in buf:
-        buf["data"] = {k: v.numpy() for k, v in buf["data"].items()}
-        buffer.load_state_dict(buf)
-    else:
-        # Saved without the buffer: keep its RNG, refill from empty (documented: not an exact resume).
-        buffer.rng.bit_generator.state = buf["rng"]
-    random.setstate(_as_random_state(ckpt["python_random"]))
-    torch.set_rng_state(ckpt["torch_rng"])
-
-
-def _as_random_state(state: Any) -> tuple:
-    version, internal, gauss = state
-    return (version, tuple(internal), gauss)
-
-
-# ----------------------------------------------------------------------------------------------
 # training
 # ----------------------------------------------------------------------------------------------
-def _stored_reward(run_dir: Path, meta: Mapping[str, Any]) -> Any:
-    """The reward a run was trained with: its name if built in, else its stored code."""
-    from lere.rewards import NAMED_REWARDS, get_reward, load_reward
-
-    name = meta["reward"]
-    if name in NAMED_REWARDS:
-        return get_reward(name)
-    path = run_dir / "reward.py"
-    if not path.is_file():
-        raise FileNotFoundError(f"run {str(run_dir)!r} used reward {name!r} without stored code (no reward.py); "
-                                "pass the reward object again")
-    return load_reward(path.read_text(encoding="utf-8"), name=name)
-
-
 def _check_device(device: str) -> torch.device:
     try:
         dev = torch.device(device)
@@ -325,15 +134,15 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
     ckpt: dict[str, Any] | None = None
     if resume:
         assert run_dir is not None
-        meta = _read_run_json(run_dir)
+        meta = read_run_json(run_dir)
         stored = load_config(run_dir / "config.toml")
         if config is not None and config != stored:
-            raise ValueError(f"config differs from the run's stored config: {'; '.join(_config_diff(stored, config))}")
+            raise ValueError(f"config differs from the run's stored config: {'; '.join(config_diff(stored, config))}")
         config = stored
         for name, given in (("motion", motion), ("seed", int(seed))):
             if meta[name] != given:
                 raise ValueError(f"{name}={given!r} differs from the run's {name}={meta[name]!r}")
-        ckpt = _load_checkpoint(run_dir / "checkpoint.pt") if (run_dir / "checkpoint.pt").is_file() else None
+        ckpt = load_checkpoint(run_dir / "checkpoint.pt") if (run_dir / "checkpoint.pt").is_file() else None
     if config is None:
         raise ValueError("config must be a LereConfig (None is allowed only with resume=True)")
     if not isinstance(config, LereConfig):
@@ -342,7 +151,7 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
         if not resume:
             raise ValueError("reward must be a reward name, reward code text or a reward object "
                              "(None is allowed only with resume=True)")
-        reward = _stored_reward(run_dir, meta)
+        reward = stored_reward(run_dir, meta)
     reward_obj = resolve_reward(reward)
     reward_name = str(getattr(reward_obj, "name", type(reward_obj).__name__))
     source = getattr(reward_obj, "source", None)
@@ -367,7 +176,7 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
     evaluations: list[dict[str, Any]] = []
     start_episode, env_steps = 0, 0
     if ckpt is not None:
-        _restore(ckpt, agent, buffer)
+        restore_checkpoint(ckpt, agent, buffer)
         history, evaluations = list(ckpt["history"]), list(ckpt["evaluations"])
         start_episode, env_steps = int(ckpt["episode"]), int(ckpt["env_steps"])
 
@@ -377,12 +186,12 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
                 "eval_seeds": list(test_seeds), "status": "running", "episodes_done": start_episode}
     if run_dir is not None:
         if not resume:
-            _prepare_run_dir(run_dir, force)
+            prepare_run_dir(run_dir, force)
             save_config(config, run_dir / "config.toml")
             if source is not None:
                 atomic_write_text(run_dir / "reward.py", source)
         atomic_write_json(run_dir / "run.json", run_meta)
-    tb = _tensorboard(run_dir, announce=progress)
+    tb = tensorboard_writer(run_dir, announce=progress)
 
     from tqdm import tqdm
 
@@ -414,9 +223,9 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
                     tb.add_scalar("eval/PER_ep", evaluations[-1]["PER_ep_mean"], episode + 1)
             stop = bool(callback(row)) if callback is not None else False
             if run_dir is not None and ((episode + 1) % mc.checkpoint_every == 0 or done_all or stop):
-                _save_checkpoint(run_dir / "checkpoint.pt", _checkpoint_state(
+                save_checkpoint(run_dir / "checkpoint.pt", checkpoint_state(
                     agent, buffer, mc.save_buffer, episode + 1, env_steps, history, evaluations))
-                _write_metrics(run_dir, history, evaluations)
+                write_metrics(run_dir, history, evaluations)
                 plot_learning_curve(history, run_dir / "learning_curve.png", evaluations,
                                     title=f"{reward_name} ({motion.upper()}), seed {seed}")
                 atomic_write_json(run_dir / "run.json", {**run_meta, "episodes_done": episode + 1})
@@ -428,11 +237,11 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
                 break
     except KeyboardInterrupt:
         if run_dir is not None:
-            _mark_run(run_dir, "interrupted", interrupted_in=len(history) + 1)
+            mark_run(run_dir, "interrupted", interrupted_in=len(history) + 1)
         raise
     except Exception as exc:
         if run_dir is not None:
-            _mark_run(run_dir, "failed", error=f"{type(exc).__name__}: {exc}", failed_in=len(history) + 1)
+            mark_run(run_dir, "failed", error=f"{type(exc).__name__}: {exc}", failed_in=len(history) + 1)
         raise
     finally:
         bar.close()
@@ -486,9 +295,9 @@ def _run_episode(env: UavCellFreeEnv, agent: Learner, buffer: ReplayBuffer, epis
 def load_run(run_dir: str | Path, device: str = "cpu") -> tuple[LereConfig, Learner, dict[str, Any]]:
     """The stored config, the trained learner (from ``checkpoint.pt``) and ``run.json`` of a run."""
     run_dir = Path(run_dir)
-    meta = _read_run_json(run_dir)
+    meta = read_run_json(run_dir)
     config = load_config(run_dir / "config.toml")
-    ckpt = _load_checkpoint(run_dir / "checkpoint.pt")
+    ckpt = load_checkpoint(run_dir / "checkpoint.pt")
     dims = ckpt["agent"].get("dims", {})
     sc = config.scenario
     from lere.env.observation import observation_dim
