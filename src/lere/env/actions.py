@@ -13,11 +13,14 @@ baselines use it to express a power allocation through the same action space as 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from lere.config import ScenarioConfig
 
-__all__ = ["map_position", "map_power", "power_to_action", "position_to_action", "reachable_power_ratio"]
+__all__ = ["map_position", "map_power", "power_to_action", "position_to_action", "reachable_power_ratio",
+           "check_actions", "check_agent_action"]
 
 # The power denominator is scaled up by this relative amount when the sigmoids sum above one, so that
 # the float64 sum of the K ratios never exceeds 1 by rounding (Eq. (P1e) holds exactly, not to 1 ulp).
@@ -97,3 +100,34 @@ def position_to_action(q_goal: np.ndarray, q_act: np.ndarray, config: ScenarioCo
     """Position actions (M,3) in [-1, 1] steering from ``q_act`` toward ``q_goal`` (exact within one dq_max)."""
     step = (np.asarray(q_goal, dtype=np.float64) - np.asarray(q_act, dtype=np.float64))
     return np.clip(step / np.asarray(config.max_displacement, dtype=np.float64), -1.0, 1.0)
+
+
+def check_agent_action(agent: str, action: Any, action_dim: int) -> np.ndarray:
+    """One agent's action (dict API) as float64 (action_dim,); a wrong shape or NaN/inf raises naming the agent."""
+    try:
+        arr = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"action of agent {agent} is not numeric: {exc}") from exc
+    if arr.shape != (action_dim,):
+        raise ValueError(f"action of agent {agent} must have shape ({action_dim},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"action of agent {agent} contains NaN or inf")
+    return arr
+
+
+def check_actions(actions: Any, agents: list[str], action_dim: int) -> np.ndarray:
+    """All agents' actions (M, action_dim), clipped to [-1, 1]: out-of-range values are a policy's business
+    (e.g. exploration noise); a wrong shape or NaN/inf raises naming the agents."""
+    n_agents = len(agents)
+    try:
+        arr = np.asarray(actions, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"actions must be a numeric array of shape ({n_agents}, {action_dim}): "
+                         f"{exc}") from exc
+    if arr.shape != (n_agents, action_dim):
+        raise ValueError(f"actions must have shape ({n_agents}, {action_dim}) (one row per agent "
+                         f"uav_0..uav_{n_agents - 1}), got {arr.shape}")
+    bad = np.flatnonzero(~np.all(np.isfinite(arr), axis=1))
+    if bad.size:
+        raise ValueError(f"actions of agent(s) {[agents[i] for i in bad]} contain NaN or inf")
+    return np.clip(arr, -1.0, 1.0)

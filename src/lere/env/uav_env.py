@@ -40,7 +40,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from lere.config import ScenarioConfig
-from lere.env.actions import map_position, map_power
+from lere.env.actions import check_actions, check_agent_action, map_position, map_power
 from lere.env.observation import boundary_distances, build_observations, observation_dim, ue_order
 from lere.env.record import EpisodeRecord, StepRecord
 from lere.flight import QuadState, execute_fm, execute_im
@@ -429,26 +429,7 @@ class UavCellFreeEnv(ParallelEnv):
         return arr
 
     def _check_agent_action(self, agent: str, action: Any) -> np.ndarray:
-        try:
-            arr = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"action of agent {agent} is not numeric: {exc}") from exc
-        if arr.shape != (self.action_dim,):
-            raise ValueError(f"action of agent {agent} must have shape ({self.action_dim},), got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"action of agent {agent} contains NaN or inf")
-        return arr
+        return check_agent_action(agent, action, self.action_dim)
 
     def _check_actions(self, actions: Any) -> np.ndarray:
-        try:
-            arr = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"actions must be a numeric array of shape ({self.n_agents}, {self.action_dim}): "
-                             f"{exc}") from exc
-        if arr.shape != (self.n_agents, self.action_dim):
-            raise ValueError(f"actions must have shape ({self.n_agents}, {self.action_dim}) (one row per agent "
-                             f"uav_0..uav_{self.n_agents - 1}), got {arr.shape}")
-        bad = np.flatnonzero(~np.all(np.isfinite(arr), axis=1))
-        if bad.size:
-            raise ValueError(f"actions of agent(s) {[self.possible_agents[i] for i in bad]} contain NaN or inf")
-        return np.clip(arr, -1.0, 1.0)
+        return check_actions(actions, self.possible_agents, self.action_dim)
