@@ -1,7 +1,7 @@
 """Who writes reward code: an OpenAI-compatible chat model, or the deterministic offline designer.
 
 A designer turns one :class:`DesignRequest` (the chat messages *and* the structured feedback they
-were rendered from) into one :class:`DesignReply`; the loop sends one request per candidate (the
+were rendered from) into one :class:`DesignReply` (the interface, :mod:`lere.evolution.design`); the loop sends one request per candidate (the
 ``n`` parameter is not relied on: local servers ignore it). ``DESIGNERS`` maps a name to a factory.
 """
 
@@ -12,86 +12,19 @@ import math
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 from lere.config import EvolutionConfig
+from lere.evolution.design import (BudgetExceeded, Designer, DesignerError, DesignerUnreachable, DesignReply,
+                                   DesignRequest)
+from lere.evolution.offline import OfflineDesigner
 from lere.io import atomic_write_json
 
 __all__ = ["DesignRequest", "DesignReply", "Designer", "DesignerError", "BudgetExceeded", "DesignerUnreachable",
            "Budget",
            "OpenAIDesigner", "DESIGNERS", "make_designer", "estimate_tokens"]
-
-
-@dataclass(frozen=True)
-class DesignRequest:
-    """Everything a designer may use to write one candidate."""
-
-    method: str
-    """"lere" or "eureka\""""
-    round_index: int
-    """0 = the initial (planner) round"""
-    candidate_index: int
-    """0-based index of the candidate within the round"""
-    n_candidates: int
-    messages: tuple[Mapping[str, str], ...]
-    """chat messages (system, user) rendered from the templates"""
-    feedback: Mapping[str, Any] | None = None
-    """structured feedback the messages were rendered from (None in the initial round)"""
-    seed: int = 0
-
-
-@dataclass(frozen=True)
-class DesignReply:
-    """One reply and its cost."""
-
-    text: str
-    finish_reason: str | None
-    designer: str
-    model: str
-    prompt_tokens: int = 0
-    completion_tokens: int = 0
-    attempts: int = 1
-    """requests sent for this reply (1 + retries)"""
-    is_llm: bool = True
-    notes: tuple[str, ...] = ()
-    """the offline designer's reasons for its edits"""
-
-    def to_json(self) -> dict[str, Any]:
-        return {**asdict(self), "notes": list(self.notes)}
-
-    @classmethod
-    def from_json(cls, data: Mapping[str, Any]) -> DesignReply:
-        return cls(**{**data, "notes": tuple(data.get("notes", ()))})
-
-
-class Designer(Protocol):
-    name: str
-    is_llm: bool
-
-    def propose(self, request: DesignRequest) -> DesignReply: ...
-
-
-class DesignerError(RuntimeError):
-    """A request that could not be completed: the attempts made and the tokens they used."""
-
-    def __init__(self, message: str, attempts: int, prompt_tokens: int = 0, completion_tokens: int = 0) -> None:
-        super().__init__(f"{message} (after {attempts} attempt(s), {prompt_tokens}+{completion_tokens} tokens)")
-        self.attempts = attempts
-        self.prompt_tokens = prompt_tokens
-        self.completion_tokens = completion_tokens
-
-
-class BudgetExceeded(DesignerError):
-    """The next request would exceed ``max_queries`` or ``max_tokens_total``; it was not sent."""
-
-
-class DesignerUnreachable(DesignerError):
-    """No attempt reached a server (connection refused, no route, DNS): the endpoint is down or wrong.
-
-    Unlike a server's own error this says nothing about the candidate, so the loop stops the run as
-    failed instead of recording the candidate, and ``--resume`` asks again."""
 
 
 def estimate_tokens(messages: Sequence[Mapping[str, str]]) -> int:
@@ -300,8 +233,6 @@ class OpenAIDesigner:
 
 
 def _offline(config: EvolutionConfig, budget: Budget, log_dir: Path | None) -> Designer:
-    from lere.evolution.offline import OfflineDesigner
-
     return OfflineDesigner()
 
 

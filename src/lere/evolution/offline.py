@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from lere.evolution.designers import DesignReply, DesignRequest
+from lere.evolution.design import DesignReply, DesignRequest
 
 __all__ = ["OfflineDesigner", "TERMS", "PLANNER_GENOMES", "render_reward", "parse_weights"]
 
