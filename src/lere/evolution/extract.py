@@ -13,6 +13,8 @@ import ast
 import re
 from dataclasses import dataclass
 
+from lere.rewards.module import RewardModule, parse_reward_module
+
 __all__ = ["Extraction", "extract_reward_code", "REQUIRED_FUNCTIONS"]
 
 REQUIRED_FUNCTIONS: tuple[str, ...] = ("global_terms", "local_terms")
@@ -50,16 +52,8 @@ def _blocks(reply: str) -> tuple[list[str], bool]:
     return blocks, False
 
 
-def _interface_problem(tree: ast.Module) -> str | None:
-    names = {}
-    for node in tree.body:
-        if isinstance(node, ast.FunctionDef):
-            names[node.name] = node
-        elif isinstance(node, (ast.Assign, ast.AnnAssign)):
-            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
-            for target in targets:
-                if isinstance(target, ast.Name):
-                    names[target.id] = node
+def _interface_problem(module: RewardModule) -> str | None:
+    names = module.bindings
     missing = [n for n in ("WEIGHTS", *REQUIRED_FUNCTIONS) if n not in names]
     if missing:
         return f"the module does not define {missing} at top level"
@@ -86,11 +80,11 @@ def extract_reward_code(reply: str, finish_reason: str | None = None) -> Extract
     last_problem: tuple[str, str] | None = None
     for block in reversed(blocks):
         try:
-            tree = ast.parse(block)
+            module = parse_reward_module(block)
         except SyntaxError as exc:
             last_problem = last_problem or ("syntax", f"line {exc.lineno}: {exc.msg}")
             continue
-        problem = _interface_problem(tree)
+        problem = _interface_problem(module)
         if problem is None:
             return Extraction(block.strip("\n") + "\n", blocks=len(blocks))
         last_problem = last_problem or ("interface", problem)

@@ -20,7 +20,6 @@ paper's evolution case (Table "Hybrid Reward Evolution"):
 
 from __future__ import annotations
 
-import ast
 import copy
 from collections.abc import Mapping
 from typing import Any
@@ -28,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from lere.evolution.design import DesignReply, DesignRequest
+from lere.rewards.module import parse_reward_module
 
 __all__ = ["OfflineDesigner", "TERMS", "PLANNER_GENOMES", "render_reward", "parse_weights"]
 
@@ -71,21 +71,20 @@ def render_reward(genome: Genome, notes: tuple[str, ...] = ()) -> str:
 def parse_weights(code: str) -> Genome | None:
     """The literal WEIGHTS of reward code restricted to catalogue terms (None when absent)."""
     try:
-        tree = ast.parse(code)
+        module = parse_reward_module(code)
     except SyntaxError:
         return None
-    for node in tree.body:
-        if (isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "WEIGHTS" for t in node.targets)):
-            try:
-                w = ast.literal_eval(node.value)
-            except ValueError:
-                return None
-            genome = {p: {k: float(v) for k, v in dict(w.get(p, {})).items() if TERMS.get(k, ("",))[0] == p}
-                      for p in ("global", "local")}
-            if "S_dl" not in genome["global"]:
-                genome["global"] = {"S_dl": 1.0, **genome["global"]}
-            return genome
-    return None
+    if not module.weights:
+        return None
+    try:
+        w = module.literal_weights()
+    except ValueError:
+        return None
+    genome = {p: {k: float(v) for k, v in dict(w.get(p, {})).items() if TERMS.get(k, ("",))[0] == p}
+              for p in ("global", "local")}
+    if "S_dl" not in genome["global"]:
+        genome["global"] = {"S_dl": 1.0, **genome["global"]}
+    return genome
 
 
 def _replace(genome: Genome, old: str, new: str, factor: float = 1.0) -> None:

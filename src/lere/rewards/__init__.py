@@ -24,6 +24,7 @@ from lere.rewards.context import COMPONENT_NAMES, ComponentLibrary, RewardContex
 from lere.rewards.hybrid import EpisodeScores, HybridReward, RewardBreakdown, RewardEvaluationError
 from lere.rewards.library import NAMED_REWARDS, REWARD_ALIASES, get_reward
 from lere.rewards.loader import DEFAULT_MEMORY_MB, DEFAULT_TIMEOUT_S, default_check_records, load_reward
+from lere.rewards.module import RewardModule, parse_reward_module
 from lere.rewards.screening import STAGES, RewardRejected
 from lere.rewards.synthetic import synthetic_records
 
@@ -32,5 +33,5 @@ __all__ = [
     "RewardContext", "ComponentLibrary", "COMPONENT_NAMES", "describe_context", "load_reward", "default_check_records",
     "DEFAULT_TIMEOUT_S", "DEFAULT_MEMORY_MB", "NAMED_REWARDS", "REWARD_ALIASES", "get_reward",
     "synthetic_records", "ETA_F", "ETA_V", "ETA_THETA", "EPS_CHI", "EPS_SHARE", "BOUNDARY_MARGIN",
-    "BARRIER_FRACTION", "POSITION_ERROR_SCALE",
+    "BARRIER_FRACTION", "POSITION_ERROR_SCALE", "parse_reward_module", "RewardModule",
 ]

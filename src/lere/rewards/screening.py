@@ -29,6 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from lere.rewards.module import parse_reward_module
+
 __all__ = ["RewardRejected", "STAGES", "ScreenedCode", "extract_code", "screen_static", "exec_restricted",
            "check_terms", "check_accumulation", "MAX_CODE_CHARS", "MAX_TERMS", "MAX_WEIGHT", "RETURN_STEPS"]
 
@@ -205,7 +207,8 @@ def screen_static(text: Any) -> ScreenedCode:
     """Stages extract, syntax, static, weights and signature; raise :class:`RewardRejected` on the first failure."""
     code = extract_code(text)
     try:
-        tree = ast.parse(code, filename="<reward>")
+        module = parse_reward_module(code, filename="<reward>")
+        tree = module.tree
         compile(tree, "<reward>", "exec")  # compiling is not running; catches what only the compiler sees
     except SyntaxError as exc:
         raise RewardRejected("syntax", f"{exc.msg}", exc.lineno) from None
@@ -219,15 +222,14 @@ def screen_static(text: Any) -> ScreenedCode:
             raise RewardRejected("static", f"top-level '{type(stmt).__name__}' statements are not allowed; the "
                                            "module may only import, assign constants and define functions",
                                  stmt.lineno)
-    weight_nodes = [s for s in tree.body if isinstance(s, ast.Assign)
-                    and any(isinstance(t, ast.Name) and t.id == "WEIGHTS" for t in s.targets)]
+    weight_nodes = module.weights
     if not weight_nodes:
         raise RewardRejected("weights", "the module must define WEIGHTS = {'global': {...}, 'local': {...}}")
     if len(weight_nodes) > 1 or len(weight_nodes[0].targets) != 1:
         raise RewardRejected("weights", "WEIGHTS must be assigned exactly once, alone", weight_nodes[-1].lineno)
     weights = _literal_weights(weight_nodes[0])
     for fname in ("global_terms", "local_terms"):
-        defs = [s for s in tree.body if isinstance(s, ast.FunctionDef) and s.name == fname]
+        defs = module.functions.get(fname, ())
         if not defs:
             raise RewardRejected("signature", f"the module must define {fname}(ctx)")
         if len(defs) > 1:
