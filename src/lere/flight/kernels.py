@@ -50,6 +50,19 @@ def _wrap(a: float) -> float:
     return math.pi - ((math.pi - a) % two_pi)
 
 
+# inlined in numba's IR, so LLVM sees (and, under fastmath, optimises) the same code as four written-out copies:
+# the results stay bit-identical to them
+@njit(inline="always", **_JIT)
+def _rotor_rk4(u: float, r: float, cw: float, wb: float, inv_tm: float, h: float, hh: float, h6: float) -> float:
+    """Eqs. (motor_ode), (rk4speed): one RK4 step of a rotor speed ``r`` toward ``cw u + wb`` with ``u`` held."""
+    s = cw * u + wb
+    k1 = (s - r) * inv_tm
+    k2 = (s - (r + hh * k1)) * inv_tm
+    k3 = (s - (r + hh * k2)) * inv_tm
+    k4 = (s - (r + h * k3)) * inv_tm
+    return r + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
 @njit(**_JIT)
 def _deriv(vx, vy, vz, phi, th, psi, wx, wy, wz, f_s, tx, ty, tz, w_res, dvx, dvy, dvz, dwx, dwy, dwz, p):
     """Eqs. (kinematics)-(rot_dyn): the derivative of [v, Theta, omega] (dq/dt = v is the caller's)."""
@@ -144,30 +157,10 @@ def fm_kernel(x, rotor, q_tgt, psi_tgt, d_v, d_w, p, n_steps, h, record, traj, s
             u3 = min(max(u_th - cy + cz, 0.0), 1.0)
             u4 = min(max(u_th + cy + cz, 0.0), 1.0)
             # --- Eqs. (motor_ode), (rk4speed): RK4 with u held ---
-            s1 = cw * u1 + wb
-            k1 = (s1 - r1) * inv_tm
-            k2 = (s1 - (r1 + hh * k1)) * inv_tm
-            k3 = (s1 - (r1 + hh * k2)) * inv_tm
-            k4 = (s1 - (r1 + h * k3)) * inv_tm
-            n1 = r1 + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            s2 = cw * u2 + wb
-            k1 = (s2 - r2) * inv_tm
-            k2 = (s2 - (r2 + hh * k1)) * inv_tm
-            k3 = (s2 - (r2 + hh * k2)) * inv_tm
-            k4 = (s2 - (r2 + h * k3)) * inv_tm
-            n2 = r2 + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            s3 = cw * u3 + wb
-            k1 = (s3 - r3) * inv_tm
-            k2 = (s3 - (r3 + hh * k1)) * inv_tm
-            k3 = (s3 - (r3 + hh * k2)) * inv_tm
-            k4 = (s3 - (r3 + h * k3)) * inv_tm
-            n3 = r3 + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            s4 = cw * u4 + wb
-            k1 = (s4 - r4) * inv_tm
-            k2 = (s4 - (r4 + hh * k1)) * inv_tm
-            k3 = (s4 - (r4 + hh * k2)) * inv_tm
-            k4 = (s4 - (r4 + h * k3)) * inv_tm
-            n4 = r4 + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            n1 = _rotor_rk4(u1, r1, cw, wb, inv_tm, h, hh, h6)
+            n2 = _rotor_rk4(u2, r2, cw, wb, inv_tm, h, hh, h6)
+            n3 = _rotor_rk4(u3, r3, cw, wb, inv_tm, h, hh, h6)
+            n4 = _rotor_rk4(u4, r4, cw, wb, inv_tm, h, hh, h6)
             # --- Eq. (rotor_mixing) ---
             t1, t2, t3, t4 = ct_ * n1 * n1, ct_ * n2 * n2, ct_ * n3 * n3, ct_ * n4 * n4
             f_s = t1 + t2 + t3 + t4
