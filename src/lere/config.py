@@ -406,9 +406,10 @@ class MaddpgConfig:
     policy_delay: int = param(2, "(shared) critic updates per actor and target update (TD3)", 1, None)
     target_noise_std: float = param(0.2, "(shared) target-policy smoothing noise std (TD3)", 0.0, None)
     target_noise_clip: float = param(0.5, "(shared) clip of the target-policy smoothing noise", 0.0, None)
-    prior: str = param("lloyd-ppa", "(shared) the action prior the actor's output is a residual on: 'lloyd-ppa' "
-                       "(Lloyd step and PPA power from the agent's own observation) or 'none'",
-                       choices=("lloyd-ppa", "none"))
+    prior: str = param("lloyd-ppa", "(shared) the action prior the actor's output is a residual on, computed "
+                       "from the agent's own observation: 'lloyd-ppa' (Lloyd step to my Voronoi cell, PPA power), "
+                       "'kmeans-ppa' (to my matched K-means centre, PPA power) or 'none'",
+                       choices=("lloyd-ppa", "kmeans-ppa", "none"))
     prior_altitude: float = param(0.25, "(shared) the Lloyd prior's altitude as a fraction of Q's altitude range "
                                   "(0 = z_min, 1 = z_max)", 0.0, 1.0)
     anchor_weight: float = param(0.02, "(shared) weight of the L2 anchor on the actor's residual (pre-tanh) "

@@ -7,8 +7,16 @@ u_k - q_m (``ue_rel``), every other UAV's offset q_i - q_m (``nbr_rel``), its ow
 - the **Voronoi assignment**: UE k is *mine* when no other UAV is nearer to it (3-D distance,
   u_k - q_i = (u_k - q_m) - (q_i - q_m)). With one actor shared by all UAVs nothing else in the
   observation says which users are whose, and every UAV heads for the strongest cluster;
-- the **Lloyd step** of :class:`lere.baselines.LloydPPA`: toward the horizontal centroid of my UEs and
-  the prior altitude; a UAV whose cell is empty heads for its nearest UE;
+- the **Lloyd step** of :class:`lere.baselines.LloydPPA` (``kind="lloyd-ppa"``): toward the horizontal
+  centroid of my UEs and the prior altitude; a UAV whose cell is empty heads for its nearest UE;
+- the **K-means step** (``kind="kmeans-ppa"``): every agent clusters the same UE layout the same way
+  (K-means on the horizontal UE positions, M clusters, a deterministic farthest-first start from every
+  UE, the lowest inertia kept), matches the clusters to the UAVs by the least total horizontal distance
+  over all M! matchings, and heads for its own centre at the prior altitude; "mine" are its cluster's
+  UEs. The result depends on the layout and the UAV positions, not on the frame or the UE order of
+  the observation, so all agents agree on it without talking. Lloyd's rule from the UAVs' positions
+  stops in the nearest local optimum; the restarts reach K-means-PPA's clustering (docs/design.md
+  "Learner");
 - **PPA power**: rho_mk = beta_mk / sum_k' beta_mk' (Özdogan et al. 2019), written as a power action
   through the env's mapping exactly as :func:`lere.env.actions.power_to_action` does.
 
@@ -19,27 +27,47 @@ leading axes, and uses nothing but the observation: the policy stays decentraliz
 
 from __future__ import annotations
 
+import itertools
 import math
 
+import numba
 import numpy as np
 import torch
 
 from lere.config import ScenarioConfig
 from lere.env.observation import GAIN_OFFSET_DB, GAIN_SCALE_DB, observation_layout
 
-__all__ = ["ObservationPrior"]
+__all__ = ["ObservationPrior", "PRIOR_KINDS"]
+
+PRIOR_KINDS = ("lloyd-ppa", "kmeans-ppa")
+"""the deployment rules :class:`ObservationPrior` computes"""
+
+KMEANS_ITERATIONS = 10
+"""the most Lloyd iterations per K-means start (a start stops early once no label changes; K ~ 10 UEs
+settle in 2-5)"""
+MAX_MATCHED_UAVS = 7
+"""the K-means prior enumerates all M! cluster-to-UAV matchings (5040 at M = 7)"""
 
 
 class ObservationPrior:
-    """Assignment features and the Lloyd-PPA prior action of observations ``(..., O)``.
+    """Assignment features and the prior action of observations ``(..., O)``.
 
-    ``altitude_fraction`` places the Lloyd step's altitude in Q's altitude range (0 = z_min).
+    ``altitude_fraction`` places the step's altitude in Q's altitude range (0 = z_min); ``kind`` is one
+    of :data:`PRIOR_KINDS` (see the module docstring).
     """
 
-    def __init__(self, scenario: ScenarioConfig, altitude_fraction: float) -> None:
+    def __init__(self, scenario: ScenarioConfig, altitude_fraction: float, kind: str = "lloyd-ppa") -> None:
         if not 0.0 <= altitude_fraction <= 1.0:
             raise ValueError(f"altitude_fraction must lie in [0, 1], got {altitude_fraction!r}")
+        if kind not in PRIOR_KINDS:
+            raise ValueError(f"kind must be one of {PRIOR_KINDS}, got {kind!r}")
+        if kind == "kmeans-ppa" and not 1 <= scenario.n_uavs <= min(scenario.n_ues, MAX_MATCHED_UAVS):
+            raise ValueError(f"the 'kmeans-ppa' prior needs 1 <= n_uavs <= min(n_ues, {MAX_MATCHED_UAVS}), got "
+                             f"n_uavs = {scenario.n_uavs}, n_ues = {scenario.n_ues}")
+        self.kind = kind
         self.n_uavs, self.n_ues = scenario.n_uavs, scenario.n_ues
+        # every matching of the M clusters to the UAVs [me, others in ascending index]
+        self._matchings = torch.tensor(list(itertools.permutations(range(self.n_uavs))), dtype=torch.long)
         self.blocks = dict(observation_layout(scenario))
         z_lo, z_hi = scenario.altitude_range
         self.z_low, self.z_extent = z_lo, z_hi - z_lo
@@ -70,7 +98,7 @@ class ObservationPrior:
         """The prior action ``(..., 3+K)`` in [-1, 1]: the Lloyd step, then PPA power in the UE order."""
         return self.features(obs)[1]
 
-    def _cells(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def _voronoi_cells(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """UE offsets (..., K, 3), the 'mine' indicators (..., K) and own distances (..., K)."""
         ue, nbr = self._offsets(obs)
         own = torch.linalg.vector_norm(ue, dim=-1)                                          # (..., K)
@@ -79,13 +107,53 @@ class ObservationPrior:
         other = torch.linalg.vector_norm(ue.unsqueeze(-3) - nbr.unsqueeze(-2), dim=-1)      # (..., M-1, K)
         return ue, (own <= other.min(dim=-2).values).to(obs.dtype), own
 
-    def features(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """:meth:`assignment` and :meth:`action` from one pass over the geometry."""
-        ue, mine, own = self._cells(obs)
+    def _lloyd_target(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """'Mine' (..., K) and the horizontal offset to my Voronoi cell's centroid (..., 2)."""
+        ue, mine, own = self._voronoi_cells(obs)
         count = mine.sum(dim=-1, keepdim=True)
         centroid = (ue[..., :2] * mine.unsqueeze(-1)).sum(dim=-2) / count.clamp_min(1.0)    # (..., 2)
         nearest = torch.gather(ue[..., :2], -2, own.argmin(dim=-1)[..., None, None].expand(*own.shape[:-1], 1, 2))
-        centroid = torch.where(count > 0, centroid, nearest.squeeze(-2))
+        return mine, torch.where(count > 0, centroid, nearest.squeeze(-2))
+
+    def _kmeans_target(self, obs: torch.Tensor, joint: bool) -> tuple[torch.Tensor, torch.Tensor]:
+        """'Mine' (..., K) and the horizontal offset to my matched K-means centre (..., 2)."""
+        ue, nbr = self._offsets(obs)
+        points = ue[..., :2]                                                                 # (..., K, 2)
+        if joint:
+            # obs (..., M, O) of one time step: the agents see one layout, so cluster it once, in agent
+            # 0's frame, and shift the centres into agent m's frame by q_m - q_0 (agent 0's nbr_rel).
+            centres = self._cluster(points[..., 0, :, :])                                    # (..., C, 2)
+            shift = torch.cat([torch.zeros_like(nbr[..., 0, :1, :2]), nbr[..., 0, :, :2]], dim=-2)
+            centres = centres.unsqueeze(-3) - shift.unsqueeze(-2)                            # (..., M, C, 2)
+        else:
+            centres = self._cluster(points)                                                  # (..., C, 2)
+        uavs = torch.cat([torch.zeros_like(points[..., :1, :]), nbr[..., :2]], dim=-2)      # (..., M, 2), me first
+        dist = torch.linalg.vector_norm(uavs.unsqueeze(-2) - centres.unsqueeze(-3), dim=-1)  # (..., UAV, centre)
+        # cost of every matching: sum over UAVs i of dist[i, matching[i]]
+        rows = torch.arange(self.n_uavs)
+        cost = dist[..., rows, self._matchings].sum(dim=-1)                                 # (..., M!)
+        mine_centre = self._matchings[:, 0][cost.argmin(dim=-1)]                            # (...,)
+        target = torch.gather(centres, -2, mine_centre[..., None, None].expand(*mine_centre.shape, 1, 2)).squeeze(-2)
+        label = torch.linalg.vector_norm(points.unsqueeze(-2) - centres.unsqueeze(-3), dim=-1).argmin(dim=-1)
+        return (label == mine_centre.unsqueeze(-1)).to(obs.dtype), target
+
+    def _cluster(self, points: torch.Tensor) -> torch.Tensor:
+        """K-means centres (..., M, 2) of UE offsets (..., K, 2), by the compiled kernel (no gradient)."""
+        flat = points.detach().reshape(-1, self.n_ues, 2).to("cpu", torch.float64).numpy()
+        centres = torch.from_numpy(_kmeans_all_starts(flat, self.n_uavs)).to(points)
+        return centres.reshape(*points.shape[:-2], self.n_uavs, 2)
+
+    def features(self, obs: torch.Tensor, joint: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`assignment` and :meth:`action` from one pass over the geometry.
+
+        ``joint``: ``obs`` is ``(..., M, O)``, the M agents' observations of one time step (a replay
+        minibatch). The result is the same; the K-means prior then clusters each layout once instead of
+        once per agent (training is centralized; acting stays per agent).
+        """
+        if self.kind == "lloyd-ppa":
+            mine, centroid = self._lloyd_target(obs)
+        else:
+            mine, centroid = self._kmeans_target(obs, joint)
         z = self.z_low + obs[..., self.blocks["position"]][..., 2:3] * self.z_extent
         move = torch.cat([centroid, self.z_target - z], dim=-1)
         step = torch.clamp(move / self.dq_max, -1.0, 1.0)
@@ -102,3 +170,113 @@ class ObservationPrior:
         lam = torch.clamp(s_hi / rho.max(dim=-1, keepdim=True).values, min=1.0)
         s = torch.clamp(rho * lam, s_lo, s_hi)
         return torch.clamp(torch.log(s / (1.0 - s)) / c, -1.0, 1.0)
+
+
+@numba.njit(cache=True)
+def _kmeans_all_starts(points: np.ndarray, n_clusters: int) -> np.ndarray:
+    """K-means centres (N, C, 2) of each point set in ``points`` (N, K, 2): one farthest-first start
+    from every point, :data:`KMEANS_ITERATIONS` Lloyd iterations each, the start with the lowest
+    inertia kept.
+
+    The set of starts and their outcome do not depend on the order or the frame of the points (up to
+    rounding), which is what lets every agent find the same clustering from its own observation.
+    Compiled: a replay minibatch holds ~10^3 observations, each with K starts.
+    """
+    n, k = points.shape[0], points.shape[1]
+    out = np.empty((n, n_clusters, 2))
+    centres = np.empty((n_clusters, 2))
+    sums = np.empty((n_clusters, 3))
+    nearest = np.empty(k)
+    label = np.empty(k, dtype=np.int64)
+    for i in range(n):
+        pts = points[i]
+        best_inertia = np.inf
+        for start in range(k):
+            centres[0] = pts[start]
+            for j in range(k):
+                nearest[j] = (pts[j, 0] - centres[0, 0]) ** 2 + (pts[j, 1] - centres[0, 1]) ** 2
+            for c in range(1, n_clusters):
+                far = np.argmax(nearest)
+                centres[c] = pts[far]
+                for j in range(k):
+                    d = (pts[j, 0] - centres[c, 0]) ** 2 + (pts[j, 1] - centres[c, 1]) ** 2
+                    nearest[j] = min(nearest[j], d)
+            for j in range(k):
+                label[j] = -1
+            for _ in range(KMEANS_ITERATIONS):
+                inertia, moved = 0.0, False
+                for j in range(k):
+                    best, best_d = 0, np.inf
+                    for c in range(n_clusters):
+                        d = (pts[j, 0] - centres[c, 0]) ** 2 + (pts[j, 1] - centres[c, 1]) ** 2
+                        if d < best_d:
+                            best, best_d = c, d
+                    moved |= label[j] != best
+                    label[j] = best
+                    inertia += best_d
+                if not moved:                     # converged: the centres are the means of the labels
+                    break
+                sums[:] = 0.0
+                for j in range(k):
+                    sums[label[j], 0] += pts[j, 0]
+                    sums[label[j], 1] += pts[j, 1]
+                    sums[label[j], 2] += 1.0
+                for c in range(n_clusters):
+                    if sums[c, 2] > 0.0:          # an empty cluster keeps its centre
+                        centres[c, 0] = sums[c, 0] / sums[c, 2]
+                        centres[c, 1] = sums[c, 1] / sums[c, 2]
+            inertia = _hartigan_refine(pts, label, centres, sums)
+            if inertia < best_inertia:
+                best_inertia = inertia
+                out[i] = centres
+    return out
+
+
+@numba.njit(cache=True)
+def _hartigan_refine(pts: np.ndarray, label: np.ndarray, centres: np.ndarray, sums: np.ndarray) -> float:
+    """Hartigan-Wong single-point moves from a Lloyd fixed point: move a point to another cluster
+    whenever that lowers the inertia counting the shift of both means (n_b/(n_b+1) |x-c_b|^2 <
+    n_a/(n_a-1) |x-c_a|^2), until no move helps. Lloyd's fixed points are not all such optima; this
+    escapes many of its poor local minima at the cost of a few passes. Returns the final inertia.
+    ``sums`` (C, 3) is scratch; ``label`` and ``centres`` are updated in place."""
+    k, n_clusters = pts.shape[0], centres.shape[0]
+    sums[:] = 0.0
+    for j in range(k):
+        sums[label[j], 0] += pts[j, 0]
+        sums[label[j], 1] += pts[j, 1]
+        sums[label[j], 2] += 1.0
+    for c in range(n_clusters):
+        if sums[c, 2] > 0.0:
+            centres[c, 0] = sums[c, 0] / sums[c, 2]
+            centres[c, 1] = sums[c, 1] / sums[c, 2]
+    for _ in range(4 * k):
+        moved = False
+        for j in range(k):
+            a = label[j]
+            n_a = sums[a, 2]
+            if n_a <= 1.0:
+                continue
+            loss_out = n_a / (n_a - 1.0) * ((pts[j, 0] - centres[a, 0]) ** 2 + (pts[j, 1] - centres[a, 1]) ** 2)
+            best, best_gain = -1, loss_out
+            for b in range(n_clusters):
+                if b == a:
+                    continue
+                n_b = sums[b, 2]
+                gain_in = n_b / (n_b + 1.0) * ((pts[j, 0] - centres[b, 0]) ** 2 + (pts[j, 1] - centres[b, 1]) ** 2)
+                if gain_in < best_gain - 1e-9:
+                    best, best_gain = b, gain_in
+            if best >= 0:
+                for c, sign in ((a, -1.0), (best, 1.0)):
+                    sums[c, 0] += sign * pts[j, 0]
+                    sums[c, 1] += sign * pts[j, 1]
+                    sums[c, 2] += sign
+                    centres[c, 0] = sums[c, 0] / sums[c, 2]
+                    centres[c, 1] = sums[c, 1] / sums[c, 2]
+                label[j] = best
+                moved = True
+        if not moved:
+            break
+    inertia = 0.0
+    for j in range(k):
+        inertia += (pts[j, 0] - centres[label[j], 0]) ** 2 + (pts[j, 1] - centres[label[j], 1]) ** 2
+    return inertia

@@ -64,7 +64,8 @@ class SharedMADDPG:
         self.device = torch.device(device)
         self.seed = int(seed)
         m = self.n_agents
-        self.prior = ObservationPrior(scenario, config.prior_altitude)
+        self.prior = ObservationPrior(scenario, config.prior_altitude,
+                                    "lloyd-ppa" if config.prior == "none" else config.prior)
         blocks = dict(observation_layout(scenario))
         self._own_blocks = torch.cat([torch.arange(blocks[b].start, blocks[b].stop) for b in ("position", "velocity")])
         # others[m] lists the UAVs other than m in ascending index (the order of the nbr_rel block)
@@ -86,9 +87,10 @@ class SharedMADDPG:
         """critic updates done so far"""
 
     # ------------------------------------------------------------------------------------------
-    def _actor_input(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Actor input [o, f, p] (..., actor_in) and the prior in pre-tanh space (..., A)."""
-        assignment, prior = self.prior.features(obs)
+    def _actor_input(self, obs: torch.Tensor, joint: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+        """Actor input [o, f, p] (..., actor_in) and the prior in pre-tanh space (..., A); ``joint`` for
+        minibatches (B, M, O) of joint observations (see ``ObservationPrior.features``)."""
+        assignment, prior = self.prior.features(obs, joint)
         if self.config.prior == "none":
             prior = torch.zeros_like(prior)
         x = torch.cat([obs, assignment, prior], dim=-1)
@@ -137,9 +139,9 @@ class SharedMADDPG:
         t = batch_to_tensors(batch, self.device) if isinstance(batch, Batch) else batch
         obs, actions, rewards, next_obs = t["obs"], t["actions"], t["rewards"], t["next_obs"]
         cfg = self.config
-        x, prior_z = self._actor_input(obs)
+        x, prior_z = self._actor_input(obs, joint=True)
         with torch.no_grad():
-            next_x, next_prior_z = self._actor_input(next_obs)
+            next_x, next_prior_z = self._actor_input(next_obs, joint=True)
             next_act = self._policy(self.actor_target, next_x, next_prior_z)[0]
             if cfg.target_noise_std > 0.0:
                 eps = torch.randn(next_act.shape, generator=self.smoothing_rng, device=self.device)
