@@ -37,7 +37,7 @@ import torch
 from lere.config import ScenarioConfig
 from lere.env.observation import GAIN_OFFSET_DB, GAIN_SCALE_DB, observation_layout
 
-__all__ = ["ObservationPrior", "PRIOR_KINDS"]
+__all__ = ["ObservationPrior", "PRIOR_KINDS", "kmeans_centres"]
 
 PRIOR_KINDS = ("lloyd-ppa", "kmeans-ppa")
 """the deployment rules :class:`ObservationPrior` computes"""
@@ -140,7 +140,7 @@ class ObservationPrior:
     def _cluster(self, points: torch.Tensor) -> torch.Tensor:
         """K-means centres (..., M, 2) of UE offsets (..., K, 2), by the compiled kernel (no gradient)."""
         flat = points.detach().reshape(-1, self.n_ues, 2).to("cpu", torch.float64).numpy()
-        centres = torch.from_numpy(_kmeans_all_starts(flat, self.n_uavs)).to(points)
+        centres = torch.from_numpy(kmeans_centres(flat, self.n_uavs)).to(points)
         return centres.reshape(*points.shape[:-2], self.n_uavs, 2)
 
     def features(self, obs: torch.Tensor, joint: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
@@ -173,7 +173,7 @@ class ObservationPrior:
 
 
 @numba.njit(cache=True)
-def _kmeans_all_starts(points: np.ndarray, n_clusters: int) -> np.ndarray:
+def kmeans_centres(points: np.ndarray, n_clusters: int) -> np.ndarray:
     """K-means centres (N, C, 2) of each point set in ``points`` (N, K, 2): one farthest-first start
     from every point, :data:`KMEANS_ITERATIONS` Lloyd iterations each, the start with the lowest
     inertia kept.
