@@ -67,16 +67,20 @@ def main() -> None:
     print(f"  speed-up           {w_loop / w_stacked:6.2f} x  {c_loop / c_stacked:6.2f} x")
 
     sh = base.maddpg
-    shared = SharedMADDPG(sc, sh, seed=0)
     # real observations: the prior reads the observation's geometry, which random numbers would not have
     shared_batches = _env_batches(sc, sh.batch_size)
-    w_pair, c_pair = time_updates(lambda bt: (shared.update(bt), shared.update(bt)), shared_batches, reps // 2)
-    print(f"Shared learner update pair (critic twice, actor once: policy_delay {sh.policy_delay}; batch "
-          f"{sh.batch_size} x {m} agents, hidden {list(sh.hidden)}): {w_pair * 1e3:.2f} ms wall, {c_pair * 1e3:.2f} ms CPU")
     per_step_paper = c_stacked / mc.update_every
-    per_step_shared = c_pair / 2 / sh.update_every
+    for prior in ("lloyd-ppa", "kmeans-ppa"):
+        shared = SharedMADDPG(sc, dataclasses.replace(sh, prior=prior), seed=0)
+        w_pair, c_pair = time_updates(lambda bt: (shared.update(bt), shared.update(bt)), shared_batches, reps // 2)
+        print(f"Shared learner update pair, {prior} prior (critic twice, actor once: policy_delay "
+              f"{sh.policy_delay}; batch {sh.batch_size} x {m} agents, hidden {list(sh.hidden)}): "
+              f"{w_pair * 1e3:.2f} ms wall, {c_pair * 1e3:.2f} ms CPU")
+        if prior == sh.prior:
+            per_step_shared = c_pair / 2 / sh.update_every
     print(f"  update cost per env step: paper {per_step_paper * 1e3:.2f} ms (every {mc.update_every}), shared "
-          f"{per_step_shared * 1e3:.2f} ms (every {sh.update_every}); ratio {per_step_paper / per_step_shared:.2f} x")
+          f"({sh.prior}) {per_step_shared * 1e3:.2f} ms (every {sh.update_every}); ratio "
+          f"{per_step_paper / per_step_shared:.2f} x")
 
     episodes = 2 if args.quick else 4
     rates = {}
