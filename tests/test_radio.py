@@ -525,3 +525,26 @@ def test_lmmse_engine_matches_brute_force_monte_carlo():
     np.testing.assert_allclose(d.signal, signal, rtol=0.03)
     np.testing.assert_allclose(d.interference, interference, rtol=0.04)
     np.testing.assert_allclose(d.se, params.prelog * np.log2(1 + sinr), rtol=0.02, atol=0.01)
+
+
+def test_batch_with_one_generator_per_geometry_equals_lone_calls():
+    # R = 10 000: the stacked 3 x 4 APs would chunk the draws (7281 realizations) where a lone call does
+    # not (21 845), so this also checks that each geometry keeps its lone chunking.
+    params = RadioParams()
+    rng = np.random.default_rng(6)
+    uav = np.concatenate([rng.uniform(0, 1000, (3, 4, 2)), rng.uniform(50, 200, (3, 4, 1))], axis=-1)
+    ue = rng.uniform(0, 1000, (3, 10, 2))
+    gens = [np.random.default_rng(b) for b in (11, 12, 13)]
+    batch = channel_statistics_batch(uav, ue, params, 10_000, gens)
+    for b in range(3):
+        lone = np.random.default_rng(11 + b)
+        single = channel_statistics(uav[b], ue[b], params, 10_000, lone)
+        for name in ("beta", "pilot", "error_cov", "precoder_norm", "gain", "gain_var", "gain_lkm"):
+            np.testing.assert_array_equal(getattr(batch[b], name), getattr(single, name), err_msg=name)
+        assert gens[b].random() == lone.random()  # each stream is left where the lone call leaves it
+
+
+def test_batch_generator_count_must_match():
+    uav = np.full((2, 4, 3), 100.0)
+    with pytest.raises(ValueError, match="sequence of 2"):
+        channel_statistics_batch(uav, np.full((2, 10, 2), 10.0), RadioParams(), 10, [np.random.default_rng(0)])

@@ -32,7 +32,6 @@ exploration noise); NaN/inf entries, wrong shapes and (dict API) missing or unkn
 
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
 import numpy as np
@@ -43,6 +42,7 @@ from lere.config import ScenarioConfig
 from lere.env.actions import check_actions, check_agent_action, map_position, map_power
 from lere.env.observation import boundary_distances, build_observations, observation_dim, ue_order
 from lere.env.record import EpisodeRecord, StepRecord
+from lere.env.reset_options import parse_reset_options
 from lere.flight import QuadState, execute_fm, execute_im
 from lere.radio import channel_statistics, downlink_terms
 
@@ -51,7 +51,6 @@ __all__ = ["UavCellFreeEnv", "MOTIONS", "fixed_ue_layout"]
 MOTIONS = ("fm", "im")
 """execution models: finite-horizon flight (FM, Algorithm 1) or ideal motion (IM, q_act = q_tgt)"""
 
-_OPTION_KEYS = ("ue_positions", "uav_positions", "uav_velocities")
 _PLACEMENT_TRIES = 10_000
 _TINY = 1e-9
 _LAYOUT_STREAM = 0x1A70  # keeps the fixed layout's stream apart from any episode seed's
@@ -189,7 +188,30 @@ class UavCellFreeEnv(ParallelEnv):
         ``options`` may fix ``ue_positions`` (K,2) inside the area, ``uav_positions`` (M,3) inside Q
         and ``uav_velocities`` (M,3); anything not given is drawn. Other keys are ignored with a warning.
         """
-        fixed = self._parse_options(options)
+        q0 = self._start_episode(seed, options)
+        stats = channel_statistics(q0, self.ue_positions, self.config.radio, self.realizations, self._radio_rng,
+                                   area=tuple(self.config.area_size))
+        return self._first_observation(stats)
+
+    def step_arrays(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict]:
+        """One slot for all agents: ``actions`` (M, 3+K) -> (obs (M,O) float32, rewards (M,), done, info)."""
+        q_tgt = self._start_slot(actions)
+        cfg = self.config
+        if self.motion == "fm":
+            state, _ = execute_fm(self._state, q_tgt, cfg.flight, rng=self._flight_rng, bounds=(self._low, self._high))
+        else:
+            state = execute_im(self._state, q_tgt, cfg.flight, bounds=(self._low, self._high))
+        stats = channel_statistics(state.position, self.ue_positions, cfg.radio, self.realizations, self._radio_rng,
+                                   area=tuple(cfg.area_size))
+        return self._finish_slot(state, stats)
+
+    # ------------------------------------------------------------------------------------------
+    # the phases of reset and step around the flight and the radio, shared with UavCellFreeVecEnv
+    # (which runs those two for all its sub-environments in one call each)
+    # ------------------------------------------------------------------------------------------
+    def _start_episode(self, seed: int | None, options: dict | None) -> np.ndarray:
+        """Reset up to the radio: the random streams, the UEs and the initial state; returns q0 (M,3)."""
+        fixed = parse_reset_options(options, self.config)
         if seed is not None:
             if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
                 raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
@@ -227,8 +249,10 @@ class UavCellFreeEnv(ParallelEnv):
 
         # Observation at reset: channel statistics at the initial positions, uniform power.
         self._rho = np.full((m, k), 1.0 / k)
-        stats = channel_statistics(q0, self.ue_positions, self.config.radio, self.realizations, self._radio_rng,
-                                   area=tuple(self.config.area_size))
+        return q0
+
+    def _first_observation(self, stats: Any) -> np.ndarray:
+        """Reset after the radio: the observations (M,O) at the initial positions, a fresh episode's counters."""
         terms = downlink_terms(stats, self._rho)
         self._beta = np.array(stats.beta, dtype=np.float64)
         self._beta.setflags(write=False)
@@ -241,8 +265,8 @@ class UavCellFreeEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         return self._obs.copy()
 
-    def step_arrays(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict]:
-        """One slot for all agents: ``actions`` (M, 3+K) -> (obs (M,O) float32, rewards (M,), done, info)."""
+    def _start_slot(self, actions: np.ndarray) -> np.ndarray:
+        """A slot up to the flight: the checked actions mapped; returns the targets q_tgt (M,3)."""
         if self._obs is None:
             raise RuntimeError("step_arrays(): call reset_arrays() / reset() first")
         if self._t >= self.config.episode_length:
@@ -253,15 +277,15 @@ class UavCellFreeEnv(ParallelEnv):
         q_start = self._state.position.copy()
         v_start = self._state.velocity.copy()
         q_tgt = map_position(a[:, :3], q_start, cfg)
-        rho = map_power(a[:, 3:], cfg, self._ue_order)
-        if self.motion == "fm":
-            self._state, _ = execute_fm(self._state, q_tgt, cfg.flight, rng=self._flight_rng,
-                                        bounds=(self._low, self._high))
-        else:
-            self._state = execute_im(self._state, q_tgt, cfg.flight, bounds=(self._low, self._high))
-        q_act = self._state.position
-        stats = channel_statistics(q_act, self.ue_positions, cfg.radio, self.realizations, self._radio_rng,
-                                   area=tuple(cfg.area_size))
+        self._slot = (q_start, v_start, q_tgt, map_power(a[:, 3:], cfg, self._ue_order))
+        return q_tgt
+
+    def _finish_slot(self, state: QuadState, stats: Any) -> tuple[np.ndarray, np.ndarray, bool, dict]:
+        """A slot after the flight (``state``) and the radio (``stats`` at its positions): record, reward,
+        observations and bookkeeping; returns what :meth:`step_arrays` does."""
+        cfg = self.config
+        q_start, v_start, q_tgt, rho = self._slot
+        self._state = state
         terms = downlink_terms(stats, rho)
         record = self._record(q_start, v_start, q_tgt, rho, stats, terms)
         breakdown = self.reward.evaluate(record)
@@ -375,34 +399,6 @@ class UavCellFreeEnv(ParallelEnv):
             region_low=self._low, region_high=self._high, d_min=cfg.min_separation,
             max_speed=cfg.flight.max_speed_xy, se_mean=float(np.mean(terms.se)))
 
-    def _parse_options(self, options: dict | None) -> dict[str, np.ndarray]:
-        """The validated reset options (nothing of the env is changed before they pass)."""
-        options = {} if options is None else options
-        if not isinstance(options, dict):
-            raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
-        unknown = sorted(set(options) - set(_OPTION_KEYS), key=str)
-        if unknown:
-            # A warning, not an error: PettingZoo's API test passes foreign options and expects them ignored.
-            warnings.warn(f"reset options {unknown} are ignored; UavCellFreeEnv understands {list(_OPTION_KEYS)}",
-                          stacklevel=3)
-        m, k = self.config.n_uavs, self.config.n_ues
-        fixed: dict[str, np.ndarray] = {}
-        if "ue_positions" in options:
-            ue_xy = self._check_option("ue_positions", options["ue_positions"], (k, 2))
-            area = np.asarray(self.config.area_size, dtype=np.float64)
-            if np.any(ue_xy < 0.0) or np.any(ue_xy > area):
-                raise ValueError(f"options['ue_positions'] must lie in the area [0, {area.tolist()}]")
-            fixed["ue_positions"] = ue_xy
-        if "uav_positions" in options:
-            q0 = self._check_option("uav_positions", options["uav_positions"], (m, 3))
-            if np.any(q0 < self._low) or np.any(q0 > self._high):
-                raise ValueError(f"options['uav_positions'] must lie in Q = [{self._low.tolist()}, "
-                                 f"{self._high.tolist()}]")
-            fixed["uav_positions"] = q0
-        if "uav_velocities" in options:
-            fixed["uav_velocities"] = self._check_option("uav_velocities", options["uav_velocities"], (m, 3))
-        return fixed
-
     def _draw_positions(self, rng: np.random.Generator) -> np.ndarray:
         """Uniform positions in Q, redrawn until every pair is at least d_min apart."""
         m = self.config.n_uavs
@@ -415,18 +411,6 @@ class UavCellFreeEnv(ParallelEnv):
                 return q0
         raise ValueError(f"could not place {m} UAVs in Q at least min_separation = {d_min} m apart in "
                          f"{_PLACEMENT_TRIES} draws; enlarge Q or lower min_separation")
-
-    @staticmethod
-    def _check_option(name: str, value: Any, shape: tuple[int, int]) -> np.ndarray:
-        try:
-            arr = np.array(value, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"options[{name!r}] must be a numeric array of shape {shape}: {exc}") from exc
-        if arr.shape != shape:
-            raise ValueError(f"options[{name!r}] must have shape {shape}, got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"options[{name!r}] must be finite")
-        return arr
 
     def _check_agent_action(self, agent: str, action: Any) -> np.ndarray:
         return check_agent_action(agent, action, self.action_dim)

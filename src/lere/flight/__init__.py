@@ -6,8 +6,8 @@ controller, RK4, Algorithm 1) batched over UAVs, and the IM model.
     state, traj = execute_fm(state, q_tgt, params, rng=rng, record=True)
 """
 
-from lere.flight.execute import execute_fm, execute_fm_reference, execute_im, yaw_targets
+from lere.flight.execute import draw_disturbances, execute_fm, execute_fm_reference, execute_im, yaw_targets
 from lere.flight.state import FlightDivergenceError, QuadState, Trajectory
 
 __all__ = ["QuadState", "Trajectory", "FlightDivergenceError", "execute_fm", "execute_fm_reference",
-           "execute_im", "yaw_targets"]
+           "execute_im", "yaw_targets", "draw_disturbances"]

@@ -17,7 +17,7 @@ from lere.flight import reference
 from lere.flight.kernels import fm_kernel, pack_params
 from lere.flight.state import FlightDivergenceError, QuadState, Trajectory, _as_batch
 
-__all__ = ["execute_fm", "execute_fm_reference", "execute_im", "yaw_targets", "MIN_YAW_MOVE"]
+__all__ = ["execute_fm", "execute_fm_reference", "execute_im", "yaw_targets", "draw_disturbances", "MIN_YAW_MOVE"]
 
 MIN_YAW_MOVE = 1e-6
 """Horizontal moves shorter than this [m] keep the current yaw (atan2 of ~0 is noise)."""
@@ -56,8 +56,9 @@ def _check_common(state: QuadState, q_tgt: object, params: FlightParams, bounds:
     return q_tgt
 
 
-def _disturbances(b: int, params: FlightParams, rng: object) -> tuple[np.ndarray, np.ndarray]:
-    """d_v (B, 3) [m/s^2], d_omega (B, 3) [N m]: Gaussian, constant within the slot (docs/design.md)."""
+def draw_disturbances(b: int, params: FlightParams, rng: object) -> tuple[np.ndarray, np.ndarray]:
+    """d_v (B, 3) [m/s^2], d_omega (B, 3) [N m]: Gaussian, constant within the slot (docs/design.md);
+    zeros without ``params.disturbance``. What :func:`execute_fm` draws from ``rng`` for B UAVs."""
     if not params.disturbance:
         if rng is not None and not isinstance(rng, np.random.Generator):
             raise ValueError(f"rng must be a numpy Generator or None, got {type(rng).__name__}")
@@ -70,8 +71,21 @@ def _disturbances(b: int, params: FlightParams, rng: object) -> tuple[np.ndarray
     return d_v, d_w
 
 
+def _given_disturbances(b: int, disturbances: object, rng: object) -> tuple[np.ndarray, np.ndarray]:
+    if rng is not None:
+        raise ValueError("give either rng or disturbances, not both")
+    try:
+        d_v, d_w = (_as_batch(name, d, 3) for name, d in zip(("disturbances[0]", "disturbances[1]"), disturbances))
+    except TypeError as exc:
+        raise ValueError(f"disturbances must be a pair (d_v (B, 3), d_omega (B, 3)): {exc}") from exc
+    if d_v.shape[0] != b or d_w.shape[0] != b:
+        raise ValueError(f"disturbances must be two ({b}, 3) arrays to match the state, got {d_v.shape}, {d_w.shape}")
+    return d_v, d_w
+
+
 def _run(state: QuadState, q_tgt: object, params: FlightParams, n_steps: object, h: object, rng: object,
-         record: bool, bounds: object, loop: Callable[..., None]) -> tuple[QuadState, Trajectory | None]:
+         record: bool, bounds: object, loop: Callable[..., None],
+         disturbances: object = None) -> tuple[QuadState, Trajectory | None]:
     q_tgt = _check_common(state, q_tgt, params, bounds)
     n_steps = params.n_steps if n_steps is None else n_steps
     h = params.step_size if h is None else h
@@ -82,7 +96,8 @@ def _run(state: QuadState, q_tgt: object, params: FlightParams, n_steps: object,
     if not isinstance(record, (bool, np.bool_)):
         raise ValueError(f"record must be a bool, got {record!r}")
     n_steps, h, b = int(n_steps), float(h), len(state)
-    d_v, d_w = _disturbances(b, params, rng)
+    d_v, d_w = draw_disturbances(b, params, rng) if disturbances is None else \
+        _given_disturbances(b, disturbances, rng)
     x = state.x.copy()
     rotor = state.rotor.copy()
     psi_tgt = yaw_targets(x[:, 0:3], q_tgt, x[:, 8])
@@ -105,21 +120,25 @@ def _run(state: QuadState, q_tgt: object, params: FlightParams, n_steps: object,
 
 def execute_fm(state: QuadState, q_tgt: object, params: FlightParams, n_steps: int | None = None,
                h: float | None = None, rng: np.random.Generator | None = None, record: bool = False,
-               bounds: tuple[object, object] | None = None) -> tuple[QuadState, Trajectory | None]:
+               bounds: tuple[object, object] | None = None,
+               disturbances: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[QuadState, Trajectory | None]:
     """Fly every UAV of ``state`` towards its row of ``q_tgt`` (B, 3) for one slot (Algorithm 1).
 
     ``n_steps`` / ``h`` default to ``params.n_steps`` / ``params.step_size``. The disturbances d_v,
     d_omega are drawn from ``rng`` once per call (constant within the slot) when
     ``params.disturbance`` is True, and are zero otherwise. ``bounds = (low, high)`` rejects targets
-    outside the region Q. Returns the final state (q_act = its position) and, with ``record``, the
-    trajectory. Raises ValueError on bad input and FlightDivergenceError if a UAV diverges.
+    outside the region Q. ``disturbances = (d_v, d_omega)``, two (B, 3) arrays, replace the draw (``rng``
+    must then be None): parallel environments draw each one's rows from its own stream with
+    :func:`draw_disturbances` and fly all UAVs in one call. Returns the final state (q_act = its
+    position) and, with ``record``, the trajectory. Raises ValueError on bad input and
+    FlightDivergenceError if a UAV diverges (indices are rows of the batch).
     """
     packed = pack_params(params) if isinstance(params, FlightParams) else None
 
     def loop(x, rotor, q_tgt, psi_tgt, d_v, d_w, n_steps, h, record, traj, status, fail_step):
         fm_kernel(x, rotor, q_tgt, psi_tgt, d_v, d_w, packed, n_steps, h, record, traj, status, fail_step)
 
-    return _run(state, q_tgt, params, n_steps, h, rng, record, bounds, loop)
+    return _run(state, q_tgt, params, n_steps, h, rng, record, bounds, loop, disturbances)
 
 
 def execute_fm_reference(state: QuadState, q_tgt: object, params: FlightParams, n_steps: int | None = None,

@@ -12,6 +12,7 @@ E{v_ml^H g_mk}, Var{v_ml^H g_mk} and E||v_ml||^2 by Monte Carlo with the same dr
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -137,7 +138,11 @@ def _check_inputs(uav: np.ndarray, ue: np.ndarray, params: RadioParams, realizat
         raise ValueError(f"params must be a lere.config.RadioParams, got {type(params).__name__}")
     if isinstance(realizations, bool) or not isinstance(realizations, (int, np.integer)) or realizations < 1:
         raise ValueError(f"realizations must be an integer >= 1, got {realizations!r}")
-    if not isinstance(rng, np.random.Generator):
+    if isinstance(rng, (list, tuple)):
+        if len(rng) != uav.shape[0] or not all(isinstance(g, np.random.Generator) for g in rng):
+            raise ValueError(f"rng must be a numpy.random.Generator or a sequence of {uav.shape[0]} of them "
+                             f"(one per geometry), got {len(rng)} item(s)")
+    elif not isinstance(rng, np.random.Generator):
         raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     n_ues = ue.shape[-2]
     if params.n_pilots > n_ues:
@@ -197,7 +202,16 @@ def _hermitian_complete(upper: np.ndarray, lower: bool = False) -> np.ndarray:
     return np.where(strict, np.conj(np.swapaxes(upper, -1, -2)), upper)
 
 
-def _second_order(rng: np.random.Generator, gbar: np.ndarray, rtilde: np.ndarray, pilot: np.ndarray,
+def _draws(rng: np.random.Generator | list[np.random.Generator], shape: tuple[int, ...]) -> np.ndarray:
+    """White normals (A, tau_p, N, 2, count): from the one ``rng``, or from geometry b's own generator
+    for its block of A / B APs, exactly what a lone call with that generator draws for the same chunk."""
+    if isinstance(rng, np.random.Generator):
+        return rng.standard_normal(shape)
+    per_geo = (shape[0] // len(rng),) + shape[1:]
+    return np.concatenate([g.standard_normal(per_geo) for g in rng])
+
+
+def _second_order(rng: np.random.Generator | list[np.random.Generator], gbar: np.ndarray, rtilde: np.ndarray, pilot: np.ndarray,
                   params: RadioParams, realizations: int, precoder: str
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Error covariance, E||v||^2 (A,K), E{v_l^H g_k} (A,K,K) and E|v_l^H g_k|^2 (A,K,K).
@@ -214,7 +228,10 @@ def _second_order(rng: np.random.Generator, gbar: np.ndarray, rtilde: np.ndarray
     psi, estimator, error_cov = estimator_matrices(rtilde, pilot, tau, p, sigma2)
     psi_sqrt = _hermitian_sqrt(tau * psi)
     z_const = p * error_cov.sum(axis=1) + sigma2 * np.eye(n)  # deterministic part of Eq. (lmmse)
-    chunk = max(1, min(realizations, _CHUNK_ELEMENTS // (n_ap * tau * n)))
+    # Per-geometry generators keep a lone call's chunks (A / B APs), so every geometry draws the same numbers
+    # in the same order as alone; the kernel treats each AP on its own, so its sums are the lone call's too.
+    per_chunk = n_ap if isinstance(rng, np.random.Generator) else n_ap // len(rng)
+    chunk = max(1, min(realizations, _CHUNK_ELEMENTS // (per_chunk * tau * n)))
     # mix[a, k] = sqrt(1/2) estimator[a, k] (tau_p Psi_{w_k})^{1/2}: white real normals -> estimate
     pilot_c = np.ascontiguousarray(pilot, dtype=np.int64)
     sqrt_k = np.take_along_axis(psi_sqrt, pilot_c[:, :, None, None], axis=1)
@@ -226,7 +243,7 @@ def _second_order(rng: np.random.Generator, gbar: np.ndarray, rtilde: np.ndarray
     done = 0
     while done < realizations:
         count = min(chunk, realizations - done)
-        w = rng.standard_normal((n_ap, tau, n, 2, count))  # real, imaginary parts; realizations last
+        w = _draws(rng, (n_ap, tau, n, 2, count))  # real, imaginary parts; realizations last
         accumulate_moments(w, gbar_c, mix, pilot_c, z_const, p, kind, mean, power, outer)
         done += count
     mean, power, outer = _hermitian_complete(mean), _hermitian_complete(power), _hermitian_complete(outer, lower=True)
@@ -243,7 +260,7 @@ def _readonly(**arrays: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def _statistics(uav: np.ndarray, ue: np.ndarray, params: RadioParams, realizations: int,
-                rng: np.random.Generator, precoder: str) -> list[ChannelStats]:
+                rng: np.random.Generator | list[np.random.Generator], precoder: str) -> list[ChannelStats]:
     """Statistics of B geometries (uav (B,M,3), ue (B,K,3)) computed as one stack of B*M APs."""
     get_precoder(precoder)
     n_geo, n_uav, _ = uav.shape
@@ -296,17 +313,21 @@ def channel_statistics(uav_pos: np.ndarray, ue_pos: np.ndarray, params: RadioPar
 
 
 def channel_statistics_batch(uav_pos: np.ndarray, ue_pos: np.ndarray, params: RadioParams, realizations: int,
-                             rng: np.random.Generator, precoder: str = "lmmse",
+                             rng: np.random.Generator | Sequence[np.random.Generator], precoder: str = "lmmse",
                              area: tuple[float, float] | None = (1000.0, 1000.0)) -> list[ChannelStats]:
     """``channel_statistics`` for B geometries at once: uav_pos (B,M,3), ue_pos (B,K,3) or (B,K,2).
 
     The B*M APs are independent, so they are stacked into one vectorised pass (amortises the
     per-call overhead when many small geometries are evaluated, e.g. parallel environments).
+    ``rng``: one Generator for all geometries, or a sequence of B Generators, geometry b drawing from
+    ``rng[b]`` exactly what ``channel_statistics`` draws from it, so that the results equal B lone calls
+    (parallel environments that keep the random streams each would have alone).
     """
     uav = _positions("uav_pos", uav_pos, (3,), batched=True)
     ue = _positions("ue_pos", ue_pos, (2, 3), batched=True)
     if uav.shape[0] != ue.shape[0]:
         raise ValueError(f"uav_pos and ue_pos must have the same batch size, got {uav.shape[0]} and {ue.shape[0]}")
+    rng = list(rng) if isinstance(rng, Sequence) else rng
     ue = _check_inputs(uav, ue, params, realizations, rng, area)
     return _statistics(uav, ue, params, int(realizations), rng, precoder)
 
