@@ -3,6 +3,12 @@
 A policy sees the stacked observations (M, O) and the env (for privileged, non-learning baselines
 that read e.g. UE positions) and returns the stacked actions (M, 3+K) in [-1, 1]; the env maps them
 (``lere.env.actions``) and evaluates every policy with the same metrics.
+
+A policy without per-episode state may also offer ``act_batch(obs (E, M, O), envs) -> (E, M, 3+K)``,
+the actions ``act`` gives for each of E episodes (``envs``: the sub-environments of a
+``UavCellFreeVecEnv``); evaluation then runs its test episodes on the batched environment. A policy
+that keeps state from ``reset(env)`` (a plan, a noise stream) has no ``act_batch`` and runs one episode
+at a time.
 """
 
 from __future__ import annotations

@@ -19,14 +19,16 @@ import numpy as np
 from scipy import stats as sps
 
 from lere.config import ScenarioConfig
-from lere.env import EpisodeRecord, Policy, UavCellFreeEnv
+from lere.env import EpisodeRecord, Policy, UavCellFreeEnv, UavCellFreeVecEnv
 from lere.env.uav_env import MOTIONS
-from lere.marl.rollout import run_policy_episode
+from lere.marl.rollout import run_episodes_batched, run_policy_episode
 
-__all__ = ["EvalResult", "evaluate", "eval_row", "t_interval", "EpisodeTermStats", "STACKED_DISTANCE"]
+__all__ = ["EvalResult", "evaluate", "eval_row", "t_interval", "EpisodeTermStats", "STACKED_DISTANCE", "MAX_BATCH"]
 
 STACKED_DISTANCE = 50.0
 """[m] two UAVs closer than this at the end of an episode count as stacked (``stacked_fraction``)"""
+MAX_BATCH = 32
+"""most test episodes stepped together: bounds the stacked radio draws (~0.8 MB per episode at R = 1000)"""
 
 
 def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float]:
@@ -137,13 +139,16 @@ class EvalResult:
 
 def evaluate(policy: Policy, config: ScenarioConfig | None = None, motion: str = "fm", episodes: int = 10,
              seed: int = 10_000, realizations: int | None = None, keep_records: bool = False,
-             reward: Any = None, progress: bool = False, seeds: Sequence[int] | None = None) -> EvalResult:
+             reward: Any = None, progress: bool = False, seeds: Sequence[int] | None = None,
+             num_envs: int | None = None) -> EvalResult:
     """Run ``policy`` for ``episodes`` test episodes with seeds ``seed, seed+1, ...`` (or the explicit
     ``seeds``, which then replace ``seed`` and ``episodes``).
 
     ``realizations`` defaults to ``config.radio.eval_realizations``; ``reward`` (an object with
     ``evaluate(record)``; None: the env's default ``lere_opt``) only sets the logged return and terms,
-    never the policy's actions.
+    never the policy's actions. A policy with ``act_batch`` (no per-episode state, ``lere.env.policy``)
+    runs ``num_envs`` episodes at a time on a ``UavCellFreeVecEnv`` (None: all, at most
+    ``MAX_BATCH``; 1: one by one), with the results of the one-by-one run; other policies run one by one.
     """
     config = ScenarioConfig() if config is None else config
     if not isinstance(config, ScenarioConfig):
@@ -154,43 +159,68 @@ def evaluate(policy: Policy, config: ScenarioConfig | None = None, motion: str =
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    if num_envs is not None and (isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer))
+                                 or num_envs < 1):
+        raise ValueError(f"num_envs must be None or an integer >= 1, got {num_envs!r}")
     if not (callable(getattr(policy, "act", None)) and callable(getattr(policy, "reset", None))):
         raise ValueError(f"policy must implement reset(env) and act(obs, env), got {type(policy).__name__}")
     realizations = config.radio.eval_realizations if realizations is None else realizations
-    env = UavCellFreeEnv(config, motion=motion, reward=reward, realizations=realizations,
-                         keep_records=keep_records)
     if seeds is None:
         seeds = tuple(int(seed) + i for i in range(int(episodes)))
     else:
         seeds = tuple(int(s) for s in seeds)
         if not seeds or any(s < 0 for s in seeds):
             raise ValueError(f"seeds must be a non-empty sequence of non-negative integers, got {seeds!r}")
-    s_ep, per_ep, rets, terms, records, closest = [], [], [], [], [], []
-    iterator: Any = seeds
+    name = getattr(policy, "name", type(policy).__name__)
+    batch = 1 if not callable(getattr(policy, "act_batch", None)) else \
+        min(len(seeds), MAX_BATCH if num_envs is None else int(num_envs))
+    bar: Any = None
     if progress:
         from tqdm import tqdm
 
-        iterator = tqdm(seeds, desc=f"evaluate {getattr(policy, 'name', 'policy')} ({motion})", unit="ep")
-    for s in iterator:
-        acc = EpisodeTermStats(env.n_agents)
-        metrics = run_policy_episode(env, policy, s,
-                                     on_step=lambda tr, acc=acc: acc.add(tr.rewards, tr.info["reward_terms"])).metrics
-        summary = acc.summary()
-        s_ep.append(metrics["S_ep"])
-        per_ep.append(metrics["PER_ep"])
-        rets.append(summary["return"])
-        terms.append(summary)
-        q = env.uav_positions
-        pair = np.linalg.norm(q[:, None, :] - q[None, :, :], axis=2) + np.diag(np.full(len(q), np.inf))
-        closest.append(float(pair.min()) if len(q) > 1 else math.inf)
-        if keep_records:
-            records.append(env.episode_record(meta={"policy": getattr(policy, "name", type(policy).__name__),
-                                                    "seed": s, "reward_summary": summary}))
-    return EvalResult(policy=getattr(policy, "name", type(policy).__name__), motion=motion, seeds=seeds,
-                      S_ep=np.asarray(s_ep), PER_ep=np.asarray(per_ep), returns=np.asarray(rets),
-                      terms=tuple(terms), closest_pair=np.asarray(closest),
-                      records=tuple(records) if keep_records else None,
+        bar = tqdm(total=len(seeds), desc=f"evaluate {name} ({motion})", unit="ep")
+    env_args = dict(config=config, motion=motion, reward=reward, realizations=realizations, keep_records=keep_records)
+    env = UavCellFreeEnv(**env_args) if batch == 1 else None
+    vecs: dict[int, UavCellFreeVecEnv] = {}
+    episodes_out = []
+    for start in range(0, len(seeds), batch):
+        chunk = seeds[start:start + batch]
+        accs = [EpisodeTermStats(config.n_uavs) for _ in chunk]
+        if env is not None:
+            metrics = [run_policy_episode(env, policy, chunk[0], on_step=lambda tr: accs[0].add(
+                tr.rewards, tr.info["reward_terms"])).metrics]
+            envs: Sequence[UavCellFreeEnv] = (env,)
+        else:
+            if len(chunk) not in vecs:  # the full chunks and the last, shorter one
+                vecs[len(chunk)] = UavCellFreeVecEnv(num_envs=len(chunk), **env_args)
+            vec = vecs[len(chunk)]
+            metrics = [r.metrics for r in run_episodes_batched(
+                vec, lambda obs, vec=vec: policy.act_batch(obs, vec.envs), chunk,
+                on_step=lambda e, tr: accs[e].add(tr.rewards, tr.info["reward_terms"]),
+                on_reset=lambda v: [policy.reset(sub) for sub in v.envs])]
+            envs = vec.envs
+        episodes_out += [_episode_result(sub, s, m, acc, name, keep_records)
+                         for sub, s, m, acc in zip(envs, chunk, metrics, accs)]
+        if bar is not None:
+            bar.update(len(chunk))
+    if bar is not None:
+        bar.close()
+    s_ep, per_ep, terms, closest, records = zip(*episodes_out)
+    return EvalResult(policy=name, motion=motion, seeds=seeds, S_ep=np.asarray(s_ep), PER_ep=np.asarray(per_ep),
+                      returns=np.asarray([t["return"] for t in terms]), terms=tuple(terms),
+                      closest_pair=np.asarray(closest), records=tuple(records) if keep_records else None,
                       n_antennas=config.radio.n_antennas, realizations=int(realizations))
+
+
+def _episode_result(env: UavCellFreeEnv, seed: int, metrics: dict[str, float], acc: EpisodeTermStats,
+                    name: str, keep_records: bool) -> tuple[float, float, dict[str, float], float, Any]:
+    """One finished test episode: S_ep, PER_ep, the reward summary, the closest UAV pair and its record."""
+    summary = acc.summary()
+    q = env.uav_positions
+    pair = np.linalg.norm(q[:, None, :] - q[None, :, :], axis=2) + np.diag(np.full(len(q), np.inf))
+    record = env.episode_record(meta={"policy": name, "seed": seed, "reward_summary": summary}) \
+        if keep_records else None
+    return metrics["S_ep"], metrics["PER_ep"], summary, float(pair.min()) if len(q) > 1 else math.inf, record
 
 
 def eval_row(result: EvalResult) -> dict[str, Any]:

@@ -215,3 +215,10 @@ class MaddpgPolicy:
 
     def act(self, obs: np.ndarray, env: Any) -> np.ndarray:
         return self.agent.act(obs, explore=False)
+
+    def act_batch(self, obs: np.ndarray, envs: Any) -> np.ndarray:
+        """``act`` for E episodes, obs (E, M, O) -> (E, M, A). One forward per episode, not one over the
+        batch: torch's batched product rounds differently (~1e-8) from the one-row products ``act`` does,
+        and an episode's actions must not depend on which episodes share its batch; the forwards cost
+        ~0.1 ms against the env step's milliseconds."""
+        return np.stack([self.agent.act(o, explore=False) for o in np.asarray(obs)])

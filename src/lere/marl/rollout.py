@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Transition", "Rollout", "run_episode", "run_policy_episode", "episode_seed", "seed_everything",
-           "buffer_rng", "periodic_test_seeds"]
+__all__ = ["Transition", "Rollout", "run_episode", "run_episodes_batched", "run_policy_episode", "episode_seed",
+           "seed_everything", "buffer_rng", "periodic_test_seeds"]
 
 _EPISODE_STREAM = 0x7EA1  # keeps training-episode seeds apart from the small integers of the test seeds
 _BUFFER_STREAM = 2
@@ -67,6 +67,33 @@ def run_episode(env: Any, act: Callable[[np.ndarray], np.ndarray], seed: int | N
         obs = next_obs
         t += 1
     return Rollout(slots=t, metrics=env.episode_metrics(), env_seconds=env_seconds)
+
+
+def run_episodes_batched(vec: Any, act: Callable[[np.ndarray], np.ndarray], seeds: Sequence[int | None] | None,
+                         on_step: Callable[[int, Transition], Any] | None = None,
+                         on_reset: Callable[[Any], Any] | None = None) -> list[Rollout]:
+    """:func:`run_episode` for the E episodes of a ``UavCellFreeVecEnv`` at once: reset with ``seeds``,
+    ``on_reset(vec)``, then ``act(obs (E,M,O)) -> (E,M,A)``, step, ``on_step(e, transition)`` for
+    e = 0..E-1; per sub-environment the same order of act, step and bookkeeping as alone. Each Rollout's
+    ``env_seconds`` is its share (1/E) of the batched steps' time."""
+    obs = vec.reset_arrays(seeds)
+    if on_reset is not None:
+        on_reset(vec)
+    env_seconds = 0.0
+    t = 0
+    done = False
+    while not done:
+        actions = act(obs)
+        t0 = time.perf_counter()
+        next_obs, rewards, dones, infos = vec.step_arrays(actions)
+        env_seconds += time.perf_counter() - t0
+        if on_step is not None:
+            for e in range(vec.num_envs):
+                on_step(e, Transition(t, obs[e], actions[e], rewards[e], next_obs[e], bool(dones[e]), infos[e]))
+        obs = next_obs
+        done = bool(dones.all())  # truncation after T slots: all sub-episodes end together
+        t += 1
+    return [Rollout(slots=t, metrics=m, env_seconds=env_seconds / vec.num_envs) for m in vec.episode_metrics()]
 
 
 def run_policy_episode(env: Any, policy: Any, seed: int | None = None,
