@@ -6,7 +6,10 @@ radio (``channel_statistics`` + ``downlink_terms``), observation (``build_observ
 (``evaluate`` of the step record); "env overhead" is the rest (action checks and mapping, the step
 record, bookkeeping). The reference step replaces the compiled flight kernel by the plain numpy
 loop (``execute_fm_reference``); the radio engine has no plain per-realization reference, so its
-share is the same in both. One process, one thread. Example::
+share is the same in both. Then the batched environment (``UavCellFreeVecEnv``, docs/design.md
+"Batched environment"): steps/s for E = 1, 4, 16 episodes per step against E sequential envs, and
+``evaluate`` of 20 FM test episodes (R = eval_realizations) one by one against all at once, each pair
+timed in the same run. One process, one thread. Example::
 
     python benchmarks/bench_env.py            # or: lere bench env
     python benchmarks/bench_env.py --quick
@@ -23,6 +26,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 TARGET_MS = 8.0
+EVAL_TARGET_RATIO = 3.0
 
 
 def _median_time(fn, reps: int) -> float:
@@ -108,7 +112,72 @@ def main(argv: list[str] | None = None) -> int:
           f"{reference * 1e3:.1f} ms; ratio {reference / total:.1f}x")
     status = "met" if total * 1e3 <= TARGET_MS else "MISSED"
     print(f"target: <= {TARGET_MS:.0f} ms per step ({status})")
+    _batched_steps(cfg, reward, args.quick)
+    _batched_evaluation(cfg, args.quick)
     return 0
+
+
+def _batched_steps(cfg, reward, quick: bool) -> None:
+    """Steps/s of UavCellFreeVecEnv against E sequential envs; the two alternate slot by slot so that load
+    changes hit both alike."""
+    from lere.env import UavCellFreeEnv, UavCellFreeVecEnv
+
+    print(f"\nbatched env, FM, R={cfg.radio.realizations} (medians of per-slot times; steps = env steps, E per slot)")
+    print(f"  {'E':>3}{'batched steps/s':>17}{'sequential steps/s':>20}{'ratio':>8}")
+    rng = np.random.default_rng(3)
+    for n_envs in (1, 4, 16):
+        vec = UavCellFreeVecEnv(cfg, motion="fm", num_envs=n_envs, reward=reward)
+        envs = [UavCellFreeEnv(cfg, motion="fm", reward=reward) for _ in range(n_envs)]
+        seeds = list(range(100, 100 + n_envs))
+        vec.reset_arrays(seeds)
+        for env, s in zip(envs, seeds):
+            env.reset_arrays(seed=s)
+        rows = []
+        for _ in range(max(3, (20 if quick else 240) // n_envs)):
+            if vec.t >= cfg.episode_length:
+                vec.reset_arrays()
+                for env in envs:
+                    env.reset_arrays()
+            a = rng.uniform(-1, 1, (n_envs, vec.n_agents, vec.action_dim))
+            t0 = time.perf_counter()
+            vec.step_arrays(a)
+            t1 = time.perf_counter()
+            for env, a_e in zip(envs, a):
+                env.step_arrays(a_e)
+            rows.append((t1 - t0, time.perf_counter() - t1))
+        batched, sequential = np.median(np.array(rows), axis=0)
+        print(f"  {n_envs:>3}{n_envs / batched:>17.0f}{n_envs / sequential:>20.0f}{sequential / batched:>7.2f}x")
+
+
+def _batched_evaluation(cfg, quick: bool) -> None:
+    """``evaluate`` of a (freshly initialised) MADDPG policy on 20 FM test episodes, one by one then batched."""
+    from dataclasses import replace
+
+    import torch
+
+    from lere.config import MaddpgConfig
+    from lere.env import UavCellFreeEnv
+    from lere.marl.evaluation import evaluate
+    from lere.marl.maddpg import MADDPG
+
+    torch.set_num_threads(1)  # as training does (seed_everything); more threads only contend on a loaded machine
+    episodes = 20
+    if quick:
+        cfg = replace(cfg, episode_length=10)
+    env = UavCellFreeEnv(cfg)
+    policy = MADDPG(env.n_agents, env.obs_dim, env.action_dim, MaddpgConfig(), seed=0).policy()
+    times, results = [], []
+    for num_envs in (1, None):
+        t0 = time.perf_counter()
+        results.append(evaluate(policy, cfg, motion="fm", episodes=episodes, num_envs=num_envs))
+        times.append(time.perf_counter() - t0)
+    same = np.array_equal(results[0].S_ep, results[1].S_ep) and np.array_equal(results[0].PER_ep, results[1].PER_ep)
+    ratio = times[0] / times[1]
+    print(f"\nevaluate, {episodes} FM test episodes of T={cfg.episode_length} slots, R={cfg.radio.eval_realizations}, "
+          f"MADDPG policy: sequential {times[0]:.1f} s, batched (E={episodes}) {times[1]:.1f} s, ratio {ratio:.2f}x "
+          f"(S_ep, PER_ep identical: {same})")
+    status = "met" if ratio >= EVAL_TARGET_RATIO else "MISSED"
+    print(f"target: batched evaluation >= {EVAL_TARGET_RATIO:.0f}x faster ({status})")
 
 
 if __name__ == "__main__":
