@@ -211,8 +211,8 @@ def _draws(rng: np.random.Generator | list[np.random.Generator], shape: tuple[in
     return np.concatenate([g.standard_normal(per_geo) for g in rng])
 
 
-def _second_order(rng: np.random.Generator | list[np.random.Generator], gbar: np.ndarray, rtilde: np.ndarray, pilot: np.ndarray,
-                  params: RadioParams, realizations: int, precoder: str
+def _second_order(rng: np.random.Generator | list[np.random.Generator], gbar: np.ndarray, rtilde: np.ndarray,
+                  pilot: np.ndarray, params: RadioParams, realizations: int, precoder: str
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Error covariance, E||v||^2 (A,K), E{v_l^H g_k} (A,K,K) and E|v_l^H g_k|^2 (A,K,K).
 
