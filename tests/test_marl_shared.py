@@ -96,7 +96,7 @@ def test_lloyd_rule_reaches_a_centroidal_voronoi_configuration_under_im():
 def test_untrained_shared_actor_is_its_prior():
     sc = ScenarioConfig()
     agent = SharedMADDPG(sc, MaddpgConfig(), seed=0)
-    prior = ObservationPrior(sc, MaddpgConfig().prior_altitude)
+    prior = ObservationPrior(sc, MaddpgConfig().prior_altitude, MaddpgConfig().prior)
     _, steps = _trajectory(sc, 2, 3)
     for obs, *_ in steps:
         expected = np.clip(prior.action(torch.as_tensor(obs)).numpy(), -PRIOR_CLIP, PRIOR_CLIP)
@@ -152,9 +152,12 @@ def _reference_update(agent: SharedMADDPG, batch: Batch) -> None:
     agent.actor_opt.step()
 
 
-def test_shared_update_equals_a_per_agent_loop():
+@pytest.mark.parametrize("prior", ["lloyd-ppa", "kmeans-ppa"])
+def test_shared_update_equals_a_per_agent_loop(prior):
+    # the reference computes each agent's prior from its own observation; the update clusters the
+    # K-means prior once per time step (joint minibatch path)
     cfg = MaddpgConfig(hidden=(16, 16), batch_size=5, policy_delay=1, target_noise_std=0.0, grad_clip=1e9,
-                       tau=0.5)
+                       tau=0.5, prior=prior)
     agent = SharedMADDPG(SMALL, cfg, seed=3)
     ref = copy.deepcopy(agent)
     _, steps = _trajectory(SMALL, 4, 6)
