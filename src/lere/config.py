@@ -74,15 +74,15 @@ class MaddpgConfig:
     ``learner`` picks the architecture. ``"shared"`` (the default, the one that learns the deployment
     within a 30-minute budget; docs/design.md "Learner") shares one actor and one agent-centred twin
     critic across the UAVs, adds TD3's clipped double-Q target, target-policy smoothing and delayed
-    actor updates, and writes each action as a learned residual on a decentralized prior (the Lloyd
-    step toward the agent's own Voronoi cell and PPA power, both computed from the agent's own
-    observation) held by a non-vanishing anchor. ``"paper"`` is Section VI-B literally: one actor and
+    actor updates, and writes each action as a learned residual on a decentralized prior (the step
+    toward the agent's own K-means centre, matched to the UAVs, and PPA power, both computed from the
+    agent's own observation) held by a non-vanishing anchor. ``"paper"`` is Section VI-B literally: one actor and
     one critic per UAV on the global observation. :meth:`paper` gives the paper's learner with the
     paper's Table values. Fields marked "(shared)" are read by the shared learner only.
     """
 
     learner: str = param("shared", "architecture: 'shared' (shared actor / agent-centred twin critic, residual "
-                         "heads on the Lloyd-PPA prior) or 'paper' (per-UAV actors and critics, Section VI-B)",
+                         "heads on a K-means-PPA prior) or 'paper' (per-UAV actors and critics, Section VI-B)",
                          choices=("shared", "paper"))
     hidden: tuple[int, ...] = param((256, 256), "l_NN: hidden-layer widths of actor and critic", 1, 4096)
     lr_actor: float = param(3e-4, "eta_a: actor learning rate", 0.0, 1.0, lo_open=True)
@@ -111,11 +111,12 @@ class MaddpgConfig:
     policy_delay: int = param(2, "(shared) critic updates per actor and target update (TD3)", 1, None)
     target_noise_std: float = param(0.2, "(shared) target-policy smoothing noise std (TD3)", 0.0, None)
     target_noise_clip: float = param(0.5, "(shared) clip of the target-policy smoothing noise", 0.0, None)
-    prior: str = param("lloyd-ppa", "(shared) the action prior the actor's output is a residual on, computed "
-                       "from the agent's own observation: 'lloyd-ppa' (Lloyd step to my Voronoi cell, PPA power), "
-                       "'kmeans-ppa' (to my matched K-means centre, PPA power) or 'none'",
+    prior: str = param("kmeans-ppa", "(shared) the action prior the actor's output is a residual on, computed "
+                       "from the agent's own observation: 'kmeans-ppa' (to my matched K-means centre, PPA power), "
+                       "'lloyd-ppa' (Lloyd step to my Voronoi cell, PPA power; stops in the nearest local "
+                       "optimum) or 'none'",
                        choices=("lloyd-ppa", "kmeans-ppa", "none"))
-    prior_altitude: float = param(0.25, "(shared) the Lloyd prior's altitude as a fraction of Q's altitude range "
+    prior_altitude: float = param(0.25, "(shared) the prior's altitude as a fraction of Q's altitude range "
                                   "(0 = z_min, 1 = z_max)", 0.0, 1.0)
     anchor_weight: float = param(0.02, "(shared) weight of the L2 anchor on the actor's residual (pre-tanh) "
                                  "against the Q term normalised by its mean magnitude (TD3+BC); it never "

@@ -55,9 +55,9 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str,
                      "Table's gamma, tau, batch and buffer).")
     else:
         lines.append("Learner: LERE's default shared learner, not the paper's literal MADDPG: one actor and one "
-                     "agent-centred twin critic shared by the UAVs (TD3 target), actions as residuals on the "
-                     "decentralized Lloyd-PPA rule, which an anchor keeps them near (docs/design.md \"Learner\"). "
-                     "The 'paper' preset trains the paper's MADDPG.")
+                     "agent-centred twin critic shared by the UAVs (TD3 target), actions as residuals on a "
+                     "decentralized K-means-PPA rule each UAV computes from its own observation, which an anchor "
+                     "keeps them near (docs/design.md \"Learner\"). The 'paper' preset trains the paper's MADDPG.")
     if preset != "paper":
         lines.append(f"This is a '{preset}' preset result: small training budgets, shorter episodes and fewer Monte "
                      "Carlo realizations than the paper (see the preset in the configuration section). Absolute "

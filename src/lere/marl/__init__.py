@@ -1,6 +1,6 @@
 """MADDPG under CTDE (Section VI-B): the paper's stacked per-UAV actors and centralized critics
 (``MADDPG``) and the default shared learner (``SharedMADDPG``: shared actor, agent-centred twin
-critic, residual heads on the Lloyd-PPA prior), training runs with checkpoints and exact resume, and
+critic, residual heads on a K-means-PPA prior), training runs with checkpoints and exact resume, and
 evaluation of any policy on fixed test seeds, all over one episode loop (``run_episode``).
 
     from lere.config import LereConfig

@@ -8,11 +8,12 @@ Why each piece (docs/design.md "Learner"; the measurements are in the README):
 - **Agent-centred critic.** c_m = [o_m, f_m, and for every other UAV i (ascending index) its position
   and velocity blocks and position action]: what agent m's value depends on, in m's frame, so one
   network fits all agents. (Section VI-B's critic sees the concatenated observations instead.)
-- **Assignment features** f_m (:class:`lere.marl.prior.ObservationPrior`): which UEs are mine (no
-  other UAV nearer) and my cell share, computed from o_m. Without them a shared actor cannot tell
+- **Assignment features** f_m (:class:`lere.marl.prior.ObservationPrior`): which UEs are mine (in my
+  K-means cluster; for the Lloyd prior, no other UAV nearer) and my cell share, computed from o_m. Without them a shared actor cannot tell
   its users from its neighbours' and the UAVs stack on the strongest cluster.
-- **Residual heads on a prior.** a_m = tanh(atanh(clip(p_m, +-prior_clip)) + r(o_m)), p_m the Lloyd step
-  and PPA power of o_m. The untrained policy is the decentralized Lloyd-PPA rule instead of noise.
+- **Residual heads on a prior.** a_m = tanh(atanh(clip(p_m, +-prior_clip)) + r(o_m)), p_m the step
+  toward my matched K-means centre (or the Lloyd step) and PPA power of o_m. The untrained policy is a
+  decentralized K-means-PPA rule instead of noise.
 - **Anchor that never decays.** The actor loss is -Q / mean|Q| + anchor_weight * mean(r^2)
   (TD3+BC's normalisation): the critic's action gradient alone walks a good deployment off; the anchor
   bounds how far it can go, whatever the reward's scale.
@@ -44,7 +45,7 @@ __all__ = ["SharedMADDPG", "PRIOR_CLIP"]
 
 PRIOR_CLIP = 0.9
 """the prior enters in pre-tanh space through atanh(clip(p, +-PRIOR_CLIP)): tanh' stays >= 0.19, so the
-residual can still move a saturated prior (a far Lloyd step) at the price of 10 % of the step"""
+residual can still move a saturated prior (a far step) at the price of 10 % of the step"""
 
 _OTHER_WIDTH = 9  # per other UAV: position block, velocity block, position action
 
