@@ -7,8 +7,8 @@ import numpy as np
 
 from lere.experiments import paper_values
 from lere.experiments.convergence import main_jobs
-from lere.experiments.core import ExperimentOutput, ReproContext, Table
-from lere.experiments.evolution_runs import best_metrics, evolution_run, round_best_metrics
+from lere.experiments.core import ExperimentOutput, ReproContext, Table, s_ep_sample
+from lere.experiments.evolution_runs import best_metrics, best_sample, evolution_run, round_best_metrics
 
 __all__ = ["run"]
 
@@ -27,14 +27,19 @@ def run(ctx: ReproContext) -> ExperimentOutput:
                  "Only Local": ctx.job(f"OnlyLocal-FM-N6-s{seed}", NAMED_REWARDS["only_local"], "fm", seed)}
     results = ctx.run_jobs(list(structure.values()))
     measured = {name: _test(results[job.key]) for name, job in structure.items()}
+    samples = {f"{name}:fm": s_ep_sample([job], results, "fm") for name, job in structure.items()}
     for variant in ("w/o Macro", "w/o Micro", "w/o Logic"):
-        measured[variant] = best_metrics(evolution_run(ctx, variant))
+        evolved = evolution_run(ctx, variant)
+        measured[variant] = best_metrics(evolved)
+        sample = best_sample(evolved)
+        if sample is not None:
+            samples[f"{variant}:fm"] = sample
     none = {"S_ep": "--", "PER_ep": "--"}  # no candidate of the run trained
     rows = [[name, (measured[name] or none)["S_ep"], paper_values.ABLATION[name]["S_ep"],
              (measured[name] or none)["PER_ep"], paper_values.ABLATION[name]["PER_ep"]]
             for name in paper_values.ABLATION]
     out = ExperimentOutput(key="ablation", title="Reward-structure, feedback and context ablations "
-                                                  "(Tables ablation, planner_context_ablation)")
+                                                  "(Tables ablation, planner_context_ablation)", samples=samples)
     out.tables.append(Table(
         name="ablation", caption="FM-trained, FM-tested S_ep [bit/s/Hz] and PER_ep. Full/Only Global/Only Local "
                                  "train the paper's R_opt and its parts; w/o rows run our evolution loop without "

@@ -15,10 +15,20 @@ from lere.experiments.presets import ReproducePreset
 from lere.experiments.runner import TrainJob, run_jobs
 from lere.io import atomic_write_json
 
-__all__ = ["Table", "ExperimentOutput", "ReproContext", "METHOD_REWARDS"]
+__all__ = ["Table", "ExperimentOutput", "ReproContext", "METHOD_REWARDS", "s_ep_sample"]
 
 # The paper's three reward designs and the built-in reward each one trains with (Section VIII-B).
 METHOD_REWARDS: dict[str, str] = {"Human": "human", "EUREKA": "eureka", "LERE": "lere_opt"}
+
+
+def s_ep_sample(jobs: Sequence[TrainJob], results: dict[str, dict], motion: str) -> dict[str, Any]:
+    """The ``samples`` entry of training jobs (training seeds of one variant, same test seeds) tested under
+    ``motion``; ``results`` maps job keys to their results."""
+    first = jobs[0]
+    if any((j.eval_seed, j.eval_episodes) != (first.eval_seed, first.eval_episodes) for j in jobs):
+        raise ValueError("jobs of one sample must share their test seeds (eval_seed, eval_episodes)")
+    return {"test_seeds": list(range(first.eval_seed, first.eval_seed + first.eval_episodes)),
+            "S_ep": [list(results[j.key]["tests"][motion]["S_ep"]) for j in jobs]}
 
 
 @dataclass
@@ -37,7 +47,12 @@ class Table:
 
 @dataclass
 class ExperimentOutput:
-    """One experiment's tables, figures (caption, path relative to the output folder) and notes."""
+    """One experiment's tables, figures (caption, path relative to the output folder) and notes.
+
+    ``samples`` keeps the per-layout values the claims table (:mod:`lere.experiments.claims`) needs:
+    ``"POLICY:MOTION"`` -> ``{"test_seeds": [...], "S_ep": [[...] per training seed]}``, one S_ep per test
+    seed, so that two policies tested on the same seeds give paired differences.
+    """
 
     key: str
     title: str
@@ -45,14 +60,16 @@ class ExperimentOutput:
     figures: list[tuple[str, str]] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     wall_time_s: float = 0.0
+    samples: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> ExperimentOutput:
+        # outputs stored before ``samples`` existed load without them (their claims read "not measured")
         out = cls(key=data["key"], title=data["title"], notes=list(data["notes"]),
-                  wall_time_s=float(data["wall_time_s"]))
+                  wall_time_s=float(data["wall_time_s"]), samples=dict(data.get("samples", {})))
         out.tables = [Table(**t) for t in data["tables"]]
         out.figures = [tuple(f) for f in data["figures"]]
         return out

@@ -6,7 +6,7 @@ import numpy as np
 
 from lere.experiments import paper_values
 from lere.experiments.convergence import main_jobs
-from lere.experiments.core import METHOD_REWARDS, ExperimentOutput, ReproContext, Table
+from lere.experiments.core import METHOD_REWARDS, ExperimentOutput, ReproContext, Table, s_ep_sample
 from lere.experiments.metrics import delta_drop, delta_gain
 
 __all__ = ["run", "cross_eval_rows"]
@@ -33,6 +33,16 @@ def cross_eval_rows(per_method: dict[str, dict[str, list[dict]]]) -> list[list]:
     return rows
 
 
+def _kmeans_ppa_sample(ctx: ReproContext, like) -> dict:
+    """K-means-PPA's FM-test S_ep on the test seeds of the training job ``like``."""
+    from lere.baselines import POLICIES
+    from lere.marl import evaluate
+
+    ev = evaluate(POLICIES["kmeans-ppa"](), like.config.scenario, motion="fm", episodes=like.eval_episodes,
+                  seed=like.eval_seed)
+    return {"test_seeds": [int(s) for s in ev.seeds], "S_ep": [[float(x) for x in ev.S_ep]]}
+
+
 def run(ctx: ReproContext) -> ExperimentOutput:
     jobs = main_jobs(ctx)
     results = ctx.run_jobs(list(jobs.values()))
@@ -46,6 +56,14 @@ def run(ctx: ReproContext) -> ExperimentOutput:
         columns=["policy", "S_IM", "S_IM paper", "S_FM", "S_FM paper", "PER_ep", "PER_ep paper",
                  "Delta_drop %", "Delta_drop % paper", "Delta_gain %", "Delta_gain % paper"],
         rows=[[("--" if v is None else v) for v in row] for row in cross_eval_rows(per_method)]))
+    # per-layout S_ep for the claims table: every trained policy under both tests, and K-means-PPA on the
+    # same test seeds (the paper's non-MARL reference, Fig. test-1)
+    for method in METHOD_REWARDS:
+        for motion, tests in (("im", ("im", "fm")), ("fm", ("fm",))):
+            trained = [jobs[(method, motion, s)] for s in ctx.preset.seeds]
+            for test in tests:
+                out.samples[f"{method}-{motion.upper()}:{test}"] = s_ep_sample(trained, results, test)
+    out.samples["K-means-PPA:fm"] = _kmeans_ppa_sample(ctx, jobs[("LERE", "fm", ctx.preset.seeds[0])])
     out.notes.append(f"Our values pool {ctx.preset.eval_episodes} test episodes (fixed test seeds) of each of "
                      f"{len(ctx.preset.seeds)} training seeds.")
     return out

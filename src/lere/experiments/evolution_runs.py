@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+from pathlib import Path
 from typing import Any
 
 from lere.experiments.core import ReproContext
 
-__all__ = ["VARIANTS", "evolution_run"]
+__all__ = ["VARIANTS", "evolution_run", "round_best_metrics", "best_metrics", "best_sample"]
 
 # variant -> (method, EvolutionConfig switches turned off)
 VARIANTS: dict[str, tuple[str, tuple[str, ...]]] = {
@@ -52,3 +54,22 @@ def best_metrics(result: Any) -> dict[str, float] | None:
     if not result.best_metrics:
         return None
     return {"S_ep": float(result.best_metrics["S_ep"]), "PER_ep": float(result.best_metrics["PER_ep"])}
+
+
+def best_sample(result: Any) -> dict[str, Any] | None:
+    """R_opt's per-test-seed S_ep (a claims ``samples`` entry), read from its candidate's stored outcome
+    and the run's stored config (whose test seeds every candidate shares); None when no candidate
+    trained or the outcome holds no per-seed values."""
+    from lere.config import load_config
+
+    if result.best_policy_dir is None:
+        return None
+    path = Path(result.best_policy_dir).parent / "result.json"  # the candidate's outcome beside its policy
+    if not path.is_file():
+        return None
+    values = json.loads(path.read_text(encoding="utf-8")).get("S_ep_all")
+    cfg = load_config(Path(result.out) / "config.toml")
+    first = cfg.maddpg.eval_seed
+    if values is None or len(values) != cfg.evolution.eval_episodes:
+        return None
+    return {"test_seeds": list(range(first, first + len(values))), "S_ep": [list(values)]}

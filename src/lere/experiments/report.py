@@ -1,6 +1,7 @@
-"""The reproduction report: ``report.md`` and a self-contained ``report.html`` (figures embedded).
+"""The reproduction report: ``report.md``, a self-contained ``report.html`` (figures embedded) and
+``summary.json`` (the header, wall times and the claims table as data).
 
-Both are rendered from the experiments' structured outputs, so they always agree with the JSON.
+All are rendered from the experiments' structured outputs, so they always agree with the JSON.
 """
 
 from __future__ import annotations
@@ -14,8 +15,9 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from lere.experiments.claims import RULES, Claim, claims_table
 from lere.experiments.core import ExperimentOutput, Table
-from lere.io import atomic_write_text
+from lere.io import atomic_write_json, atomic_write_text
 
 __all__ = ["write_report", "environment_info", "format_cell"]
 
@@ -68,12 +70,14 @@ def _html_table(table: Table) -> str:
 
 
 def write_report(out: Path, outputs: Sequence[ExperimentOutput], header: dict[str, Any],
-                 discussion: Sequence[str]) -> tuple[Path, Path]:
-    """Write ``report.md`` and ``report.html`` into ``out``; returns their paths."""
+                 discussion: Sequence[str], claims: Sequence[Claim] = ()) -> tuple[Path, Path]:
+    """Write ``report.md``, ``report.html`` and ``summary.json`` into ``out``; returns the first two paths."""
     out = Path(out)
     md: list[str] = [f"# {header['title']}", "", f"**{header['label']}**", ""]
     for key in ("preset", "seed", "designer", "started", "total_wall_time_s"):
         md.append(f"- {key.replace('_', ' ')}: {format_cell(header[key])}")
+    table = claims_table(claims)
+    md += ["", "## Claims of the paper", "", _md_table(table), "", *[f"- {rule}" for rule in RULES]]
     md += ["", "## Discussion: where ours differ from the paper", ""]
     md += [f"- {line}" for line in discussion]
     for exp in outputs:
@@ -103,7 +107,9 @@ def write_report(out: Path, outputs: Sequence[ExperimentOutput], header: dict[st
         f"<h1>{html.escape(header['title'])}</h1><p class='label'>{html.escape(header['label'])}</p><ul>"]
     for key in ("preset", "seed", "designer", "started", "total_wall_time_s"):
         parts.append(f"<li>{key.replace('_', ' ')}: {html.escape(format_cell(header[key]))}</li>")
-    parts.append("</ul><h2>Discussion: where ours differ from the paper</h2><ul>")
+    parts.append(f"</ul><h2>Claims of the paper</h2>{_html_table(table)}<ul>"
+                 + "".join(f"<li>{html.escape(rule)}</li>" for rule in RULES) + "</ul>")
+    parts.append("<h2>Discussion: where ours differ from the paper</h2><ul>")
     parts += [f"<li>{html.escape(line)}</li>" for line in discussion]
     parts.append("</ul>")
     for exp in outputs:
@@ -119,4 +125,8 @@ def write_report(out: Path, outputs: Sequence[ExperimentOutput], header: dict[st
     parts.append(f"</table><h3>Configuration</h3><pre>{html.escape(header['config_toml'])}</pre></body></html>")
     html_path = out / "report.html"
     atomic_write_text(html_path, "\n".join(parts) + "\n")
+    summary = {k: v for k, v in header.items() if k != "config_toml"}
+    summary["experiments"] = {exp.key: {"title": exp.title, "wall_time_s": exp.wall_time_s} for exp in outputs}
+    summary["claims"] = [c.to_json() for c in claims]
+    atomic_write_json(out / "summary.json", summary)
     return md_path, html_path

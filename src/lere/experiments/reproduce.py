@@ -19,6 +19,7 @@ import tomli_w
 from lere.config import LereConfig, config_to_dict
 from lere.experiments import (ablation, antennas, convergence, cross_eval, efficiency, flight_study, oracle,
                               trajectories, transfer)
+from lere.experiments.claims import compute_claims
 from lere.experiments.core import ExperimentOutput, ReproContext
 from lere.experiments.presets import get_preset
 from lere.experiments.report import environment_info, write_report
@@ -174,5 +175,5 @@ def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: 
             outputs[key] = ExperimentOutput.load(path)
     ordered = [outputs[k] for k in EXPERIMENTS if k in outputs]
     write_report(out, ordered, header, discussion(outputs, preset, base.evolution.designer,
-                                                  ctx.config().maddpg.learner))
+                                                  ctx.config().maddpg.learner), compute_claims(outputs))
     return outputs

@@ -1,0 +1,151 @@
+"""The claims table is computed from the experiments' stored per-layout values: synthetic stored results
+(no training), verdicts checked against hand-computed Student-t intervals, and flipped by the numbers."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from lere.experiments.claims import FAILS, HOLDS, MISSING, OPEN, compare, compute_claims
+from lere.experiments.core import ExperimentOutput, Table
+from lere.experiments.report import write_report
+
+SEEDS = [10_000, 10_001, 10_002]
+# t(0.975, 2) = 4.302653; with differences (d, d+1, d+2) the sd is 1 and the half-width 4.302653 / sqrt(3) = 2.4841
+HALF = 2.4841
+
+
+def sample(*per_seed, seeds=SEEDS):
+    return {"test_seeds": list(seeds), "S_ep": [list(v) for v in per_seed]}
+
+
+def cross_eval(lere_fm=(9.0, 9.0, 9.0)):
+    """Stored cross_eval samples: IM-trained policies drop under FM, FM training gains, LERE > EUREKA > Human."""
+    s = {}
+    for i, method in enumerate(("Human", "EUREKA", "LERE")):
+        s[f"{method}-IM:im"] = sample([5.0 + i, 5.0 + i, 5.0 + i])
+        s[f"{method}-IM:fm"] = sample([2.0 + i, 2.5 + i, 3.0 + i])
+        s[f"{method}-FM:fm"] = sample([4.0 + i, 4.0 + i, 4.0 + i])
+    s["LERE-FM:fm"] = sample(lere_fm)
+    s["K-means-PPA:fm"] = sample([6.0, 6.0, 6.0])
+    return ExperimentOutput(key="cross_eval", title="cross", samples=s)
+
+
+def by_claim(claims):
+    return {c.claim: c for c in claims}
+
+
+def test_paired_interval_matches_the_student_t_interval_and_flips_with_the_numbers():
+    s = {"a:fm": sample([3.0, 4.0, 5.0]), "b:fm": sample([1.0, 1.0, 1.0])}  # differences 2, 3, 4
+    c = compare("a > b", "--", "a:fm", "b:fm", s)
+    assert c.verdict == HOLDS and c.rule == "paired, 3 test seeds"
+    assert c.diff == pytest.approx(3.0) and c.diff_ci95 == pytest.approx((3.0 - HALF, 3.0 + HALF), abs=1e-4)
+    s["b:fm"] = sample([2.0, 2.0, 2.0])  # differences 1, 2, 3: the interval [-0.48, 4.48] straddles 0
+    assert compare("a > b", "--", "a:fm", "b:fm", s).verdict == OPEN
+    s["b:fm"] = sample([7.0, 8.0, 9.0])  # differences -4 each: entirely below 0
+    assert compare("a > b", "--", "a:fm", "b:fm", s).verdict == FAILS
+
+
+def test_training_seeds_are_averaged_per_test_seed_before_pairing():
+    # seed means per layout (2, 3, 4) against 0: the same interval as above
+    s = {"a:fm": sample([1.0, 2.0, 3.0], [3.0, 4.0, 5.0]), "b:fm": sample([0.0, 0.0, 0.0])}
+    c = compare("a > b", "--", "a:fm", "b:fm", s)
+    assert c.diff_ci95 == pytest.approx((3.0 - HALF, 3.0 + HALF), abs=1e-4)
+
+
+def test_different_test_seeds_use_non_overlapping_intervals():
+    s = {"a:fm": sample([10.0, 11.0, 12.0]), "b:fm": sample([1.0, 2.0, 3.0], seeds=[7, 8, 9])}
+    c = compare("a > b", "--", "a:fm", "b:fm", s)
+    assert c.verdict == HOLDS and c.rule.startswith("intervals") and c.diff_ci95 is None
+    s["b:fm"] = sample([8.0, 9.0, 10.0], seeds=[7, 8, 9])  # [8.5, 13.5] and [6.5, 11.5] overlap
+    assert compare("a > b", "--", "a:fm", "b:fm", s).verdict == OPEN
+
+
+def test_one_test_seed_gives_no_interval_and_no_verdict():
+    s = {"a:fm": sample([9.0], seeds=[1]), "b:fm": sample([1.0], seeds=[1])}
+    c = compare("a > b", "--", "a:fm", "b:fm", s)
+    assert c.verdict == OPEN and "no interval" in c.ours
+
+
+def test_cross_eval_claims_from_stored_samples():
+    claims = by_claim(compute_claims({"cross_eval": cross_eval()}))
+    for method in ("Human", "EUREKA", "LERE"):
+        drop = claims[f"{method}-IM drops under FM tests (Delta_drop > 0)"]
+        assert drop.verdict == HOLDS and drop.diff == pytest.approx(2.5)
+        assert drop.paper.endswith("%")
+        assert claims[f"{method}-FM beats {method}-IM under FM tests (Delta_gain > 0)"].verdict == HOLDS
+    lere_im = claims["LERE-IM drops under FM tests (Delta_drop > 0)"]
+    assert "Delta_drop 35.7 %" in lere_im.ours  # (7 - 4.5) / 7
+    assert lere_im.paper == "39.62 %"
+    assert claims["LERE-FM > EUREKA-FM (FM tests)"].paper == "6.58 vs 3.73"
+    assert claims["EUREKA-FM > Human-FM (FM tests)"].verdict == HOLDS
+    top = claims["LERE-FM has the highest FM-test S_ep"]
+    assert top.verdict == HOLDS and top.paper == "6.58 vs 4.10 (runner-up LERE-IM)"
+    assert claims["LERE-FM beats K-means-PPA (FM tests, N = 6)"].verdict == HOLDS
+
+
+def test_highest_fm_claim_flips_when_one_competitor_overtakes():
+    # at 4.5 LERE-FM sits below EUREKA-FM's 5.0 on every test seed (and below K-means-PPA's 6.0)
+    claims = by_claim(compute_claims({"cross_eval": cross_eval(lere_fm=(4.5, 4.5, 4.5))}))
+    top = claims["LERE-FM has the highest FM-test S_ep"]
+    assert top.verdict == FAILS and top.ours.startswith("vs EUREKA-FM")
+    assert claims["LERE-FM beats K-means-PPA (FM tests, N = 6)"].verdict == FAILS
+    # one noisy competitor: no longer resolved
+    claims = by_claim(compute_claims({"cross_eval": cross_eval(lere_fm=(4.0, 6.0, 8.0))}))
+    assert claims["LERE-FM has the highest FM-test S_ep"].verdict == OPEN
+
+
+def test_ablation_and_efficiency_claims():
+    ablation = ExperimentOutput(key="ablation", title="abl", samples={
+        "Full LERE:fm": sample([5.0, 5.0, 5.0]), "Only Global:fm": sample([1.0, 1.5, 2.0]),
+        "Only Local:fm": sample([6.0, 6.0, 6.0]), "w/o Macro:fm": sample([4.0, 4.5, 5.0], seeds=[1, 2, 3])})
+    columns = ["method", "LLM queries", "queries paper", "candidates generated", "tokens", "tokens paper"]
+    efficiency = ExperimentOutput(key="efficiency", title="eff", tables=[Table(
+        name="efficiency", caption="", columns=columns,
+        rows=[["LERE", 8, 12, 8, 9_000, 184_617], ["EUREKA", 4, 96, 4, 5_000, 2_269_374]])])
+    claims = by_claim(compute_claims({"ablation": ablation, "efficiency": efficiency}))
+    assert claims["Full LERE beats Only Global"].verdict == HOLDS
+    assert claims["Full LERE beats Only Local"].verdict == FAILS
+    assert claims["Full LERE beats w/o Macro"].rule.startswith("intervals")
+    assert claims["Full LERE beats w/o Micro"].verdict == MISSING  # no candidate of that run trained
+    queries = claims["LERE needs fewer LLM queries than EUREKA"]
+    assert (queries.verdict, queries.ours, queries.paper) == (FAILS, "8 vs 4", "12 vs 96")
+    efficiency.tables[0].rows[0][1] = 2
+    efficiency.tables[0].rows[0][4] = 1_000
+    claims = by_claim(compute_claims({"efficiency": efficiency}))
+    assert claims["LERE needs fewer LLM queries than EUREKA"].verdict == HOLDS
+    assert claims["LERE needs fewer LLM tokens than EUREKA"].verdict == HOLDS
+    for row in efficiency.tables[0].rows:  # the offline designer: nothing was queried
+        row[1] = row[4] = 0
+    assert by_claim(compute_claims({"efficiency": efficiency}))["LERE needs fewer LLM tokens than EUREKA"].verdict \
+        == MISSING
+    # experiments not in the report: every row says so rather than guessing
+    assert {c.verdict for c in compute_claims({})} == {MISSING}
+
+
+def test_claims_come_from_the_stored_results_and_reach_report_and_summary(tmp_path):
+    path = tmp_path / "experiments" / "cross_eval.json"
+    cross_eval().save(path)
+    stored = ExperimentOutput.load(path)
+    claims = compute_claims({"cross_eval": stored})
+    header = {"title": "t", "label": "L", "preset": "smoke", "seed": 0, "designer": "offline", "started": "now",
+              "total_wall_time_s": 1.0, "environment": {"python": "3"}, "config_toml": "a = 1\n"}
+    write_report(tmp_path, [stored], header, ["d"], claims)
+    md = (tmp_path / "report.md").read_text()
+    assert md.index("## Claims of the paper") < md.index("## Discussion")
+    assert "| LERE-FM > EUREKA-FM (FM tests) | 6.58 vs 3.73 | 9.00 vs 5.00; diff +4.00 [4.00, 4.00] | paired, 3 " \
+           "test seeds | holds |" in md
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["claims"] == [c.to_json() for c in claims] and "config_toml" not in summary
+    assert summary["experiments"]["cross_eval"]["title"] == "cross"
+    # the stored numbers change: the verdict in the rewritten report follows
+    stored.samples["LERE-FM:fm"] = sample([1.0, 1.0, 1.0])
+    write_report(tmp_path, [stored], header, ["d"], compute_claims({"cross_eval": stored}))
+    assert "| paired, 3 test seeds | does not hold |" in (tmp_path / "report.md").read_text()
+
+
+def test_malformed_sample_names_the_sample():
+    s = {"a:fm": {"test_seeds": [1], "S_ep": []}, "b:fm": sample([1.0], seeds=[1])}
+    with pytest.raises(ValueError, match=r"samples\['a:fm'\]\['S_ep'\]"):
+        compare("a > b", "--", "a:fm", "b:fm", s)
