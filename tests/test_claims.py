@@ -149,3 +149,6 @@ def test_malformed_sample_names_the_sample():
     s = {"a:fm": {"test_seeds": [1], "S_ep": []}, "b:fm": sample([1.0], seeds=[1])}
     with pytest.raises(ValueError, match=r"samples\['a:fm'\]\['S_ep'\]"):
         compare("a > b", "--", "a:fm", "b:fm", s)
+    s["a:fm"] = {"test_seeds": [1, 2], "S_ep": [[1.0]]}
+    with pytest.raises(ValueError, match=r"samples\['a:fm'\]: 2 test_seeds but 1 S_ep"):
+        compare("a > b", "--", "a:fm", "b:fm", s)

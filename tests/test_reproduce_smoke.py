@@ -51,3 +51,57 @@ def test_rerun_resumes_from_finished_experiments(smoke_run):
     assert after == before
     # another preset in the same folder is refused, not mixed in
     assert main(["reproduce", "--preset", "quick", "--out", str(smoke_run), "--no-progress"]) == 2
+
+
+def test_claims_table_opens_the_report_and_matches_the_stored_samples(smoke_run):
+    from lere.experiments.claims import FAILS, HOLDS, MISSING, OPEN
+
+    md = (smoke_run / "report.md").read_text()
+    assert md.index("## Claims of the paper") < md.index("## Discussion")
+    summary = json.loads((smoke_run / "summary.json").read_text())
+    claims = {c["claim"]: c for c in summary["claims"]}
+    assert len(claims) == 17 and {c["verdict"] for c in claims.values()} <= {HOLDS, FAILS, OPEN, MISSING}
+    for claim in claims.values():
+        assert f"| {claim['claim']} | {claim['paper']} | {claim['ours']} | {claim['rule']} | {claim['verdict']} |" in md
+    # the offline designer queries no LLM: the efficiency rows say so instead of a verdict
+    assert claims["LERE needs fewer LLM queries than EUREKA"]["verdict"] == MISSING
+    # the stored per-seed samples are the numbers of the cross_eval table
+    cross = ExperimentOutput.load(smoke_run / "experiments" / "cross_eval.json")
+    rows = {row[0]: row for row in cross.tables[0].rows}
+    s_fm = cross.tables[0].columns.index("S_FM")
+    for policy, row in rows.items():
+        values = [x for seed in cross.samples[f"{policy}:fm"]["S_ep"] for x in seed]
+        assert sum(values) / len(values) == pytest.approx(row[s_fm], rel=1e-12)
+    lere = claims["LERE-FM > EUREKA-FM (FM tests)"]
+    assert lere["diff"] == pytest.approx(rows["LERE-FM"][s_fm] - rows["EUREKA-FM"][s_fm], abs=1e-12)
+
+
+def test_reproduce_with_an_llm_designer_counts_its_requests(tmp_path, monkeypatch):
+    """--designer/--model/--base-url reach the evolution runs; the efficiency table is the server's own count."""
+    from test_evolution_designer import GOOD_REPLY, ChatServer
+
+    monkeypatch.delenv("OPENAI_API_KEY", raising=False)  # a local server needs no key
+    out = tmp_path / "llm"
+    with ChatServer([]) as server:
+        assert main(["reproduce", "--preset", "smoke", "--only", "efficiency", "--designer", "openai", "--model",
+                     "local-model", "--base-url", server.url, "--out", str(out), "--no-progress"]) == 0
+    assert server.requests and {r["model"] for r in server.requests} == {"local-model"}
+    table = ExperimentOutput.load(out / "experiments" / "efficiency.json").tables[0]
+    rows = {row[0]: dict(zip(table.columns, row)) for row in table.rows}
+    for variant, folder in (("LERE", "lere"), ("EUREKA", "eureka")):
+        assert rows[variant]["LLM queries"] == len(list((out / "evolution" / folder / "llm").glob("request_*.json")))
+    assert rows["LERE"]["LLM queries"] + rows["EUREKA"]["LLM queries"] == len(server.requests)
+    per_request = 100 + len(GOOD_REPLY) // 4  # the scripted server's usage record
+    assert rows["LERE"]["tokens"] + rows["EUREKA"]["tokens"] == per_request * len(server.requests)
+    claim = {c["claim"]: c for c in json.loads((out / "summary.json").read_text())["claims"]}
+    queries = claim["LERE needs fewer LLM queries than EUREKA"]
+    assert queries["rule"] == "count" and queries["ours"] == f"{rows['LERE']['LLM queries']} vs " \
+                                                             f"{rows['EUREKA']['LLM queries']}"
+    assert "designer: openai" in (out / "report.md").read_text()
+
+
+def test_reproduce_with_openai_and_no_key_fails_before_running(tmp_path, monkeypatch, capsys):
+    monkeypatch.delenv("OPENAI_API_KEY", raising=False)
+    out = tmp_path / "nokey"
+    assert main(["reproduce", "--preset", "smoke", "--designer", "openai", "--out", str(out), "--no-progress"]) == 2
+    assert "OPENAI_API_KEY" in capsys.readouterr().err and not out.exists()

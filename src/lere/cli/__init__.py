@@ -59,6 +59,28 @@ def add_layout_arguments(parser: argparse.ArgumentParser) -> None:
                         help="seed of the fixed layout (default: the config's, else 0)")
 
 
+def add_designer_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--designer``, ``--base-url`` and ``--model`` (EvolutionConfig.designer / base_url / model); read them
+    with :func:`designer_changes`."""
+    from lere.config import EvolutionConfig
+
+    d = EvolutionConfig()
+    parser.add_argument("--designer", choices=("offline", "openai"), default=None,
+                        help="who writes reward code (offline: deterministic rules, not an LLM; default: "
+                             f"evolution.designer, {d.designer}; openai when --base-url is given)")
+    parser.add_argument("--base-url", default=None,
+                        help="OpenAI-compatible endpoint (key from OPENAI_API_KEY; default: the SDK's)")
+    parser.add_argument("--model", default=None, help=f"chat model name (default: evolution.model, {d.model})")
+
+
+def designer_changes(args: argparse.Namespace) -> dict[str, str]:
+    """The EvolutionConfig fields the designer flags set; ``--base-url`` alone means the openai designer."""
+    changes = {key: getattr(args, key) for key in ("designer", "base_url", "model") if getattr(args, key) is not None}
+    if args.base_url and "designer" not in changes:
+        changes["designer"] = "openai"
+    return changes
+
+
 def configured(args: argparse.Namespace) -> LereConfig:
     """``--config`` with the scenario flags (``--flight-profile``, ``--ue-layout``, ``--layout-seed``) applied."""
     from lere.config import apply_flight_profile, apply_ue_layout, load_config

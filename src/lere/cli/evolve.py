@@ -26,7 +26,8 @@ import json
 import sys
 from pathlib import Path
 
-from lere.cli import EXIT_INTERRUPTED, add_common_arguments, add_layout_arguments, check_device, configured, seed_of
+from lere.cli import (EXIT_INTERRUPTED, add_common_arguments, add_designer_arguments, add_layout_arguments,
+                      check_device, configured, designer_changes, seed_of)
 from lere.config import FLIGHT_PROFILES
 
 _OVERRIDES = ("method", "designer", "base_url", "model", "preset", "backend", "address", "workers", "iterations",
@@ -46,12 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", dest="no_progress", action="store_true", help="same as --no-progress")
     parser.add_argument("--method", choices=("lere", "eureka"), default=None,
                         help=f"reward-design method (default: evolution.method, {d.method})")
-    parser.add_argument("--designer", choices=("offline", "openai"), default=None,
-                        help="who writes reward code (offline: deterministic rules, not an LLM; default: "
-                             f"evolution.designer, {d.designer}; openai when --base-url is given)")
-    parser.add_argument("--base-url", default=None,
-                        help="OpenAI-compatible endpoint (key from OPENAI_API_KEY; default: the SDK's)")
-    parser.add_argument("--model", default=None, help=f"chat model name (default: evolution.model, {d.model})")
+    add_designer_arguments(parser)
     parser.add_argument("--preset", choices=("smoke", "quick", "paper"), default=None,
                         help="budget preset applied on top of --config (default: none)")
     parser.add_argument("--resume", metavar="RUN", default=None, help="continue the evolution run in RUN")
@@ -89,9 +85,8 @@ def _config(args: argparse.Namespace):
         config = apply_evolve_preset(config, args.preset)
     evo = config.evolution
     method = args.method or evo.method
-    changes = {"method": method}
-    for flag, key in (("designer", "designer"), ("base_url", "base_url"), ("model", "model"),
-                      ("backend", "backend"), ("address", "address"), ("workers", "workers"),
+    changes = {"method": method, **designer_changes(args)}
+    for flag, key in (("backend", "backend"), ("address", "address"), ("workers", "workers"),
                       ("train_episodes", "train_episodes"), ("motion", "motion")):
         if getattr(args, flag) is not None:
             changes[key] = getattr(args, flag)
@@ -104,8 +99,6 @@ def _config(args: argparse.Namespace):
             changes[kind] = False
     if args.relabel:
         changes["relabel"] = True
-    if args.base_url and "designer" not in changes:
-        changes["designer"] = "openai"
     return dataclasses.replace(config, evolution=dataclasses.replace(evo, **changes))
 
 

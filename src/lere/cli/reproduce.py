@@ -6,14 +6,22 @@ so an interrupted run continues where it stopped when given the same --out. Exam
     lere reproduce --preset quick --out reproduce-quick          # < 20 min on a 2-core laptop
     lere reproduce --preset paper --out reproduce-paper          # paper scale, resumable
     lere reproduce --preset smoke --only cross_eval --out /tmp/r # one experiment, tiny budget
+    lere reproduce --designer openai --base-url http://127.0.0.1:8000/v1 --model qwen --out reproduce-llm
+
+The report opens with the paper's claims, each with the paper's figure, ours with its 95 % interval and a
+verdict computed from the intervals (also in OUT/summary.json). The reward-evolution experiments (ablation,
+efficiency) use the offline designer (not an LLM) unless --designer openai (or --base-url) points them at an
+OpenAI-compatible endpoint; the efficiency table then counts the queries and tokens those runs sent.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
-from lere.cli import EXIT_INTERRUPTED, add_common_arguments, add_layout_arguments, configured, seed_of
+from lere.cli import (EXIT_INTERRUPTED, add_common_arguments, add_designer_arguments, add_layout_arguments, configured,
+                      designer_changes, seed_of)
 from lere.config import FLIGHT_PROFILES
 
 
@@ -28,7 +36,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="flight-controller profile of the learning experiments (default: the config's, else "
                              "paper); the flight-error study always reports both")
     add_layout_arguments(parser)
+    add_designer_arguments(parser)
     parser.add_argument("--force", action="store_true", help="start anew in an --out that holds another run")
+
+
+def with_designer(args: argparse.Namespace):
+    """``--config`` with the scenario and designer flags applied."""
+    config = configured(args)
+    return dataclasses.replace(config, evolution=dataclasses.replace(config.evolution, **designer_changes(args)))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -38,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
 
     out = Path(args.out or f"reproduce-{args.preset}")
     try:
-        reproduce(preset=args.preset, out=out, only=args.only, config=configured(args), seed=seed_of(args),
+        reproduce(preset=args.preset, out=out, only=args.only, config=with_designer(args), seed=seed_of(args),
                   progress=not args.no_progress, force=args.force)
     except KeyboardInterrupt:
         print(f"lere reproduce: interrupted; finished experiments are kept in {out / 'experiments'}: run the same "

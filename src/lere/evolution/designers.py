@@ -24,7 +24,7 @@ from lere.io import atomic_write_json
 
 __all__ = ["DesignRequest", "DesignReply", "Designer", "DesignerError", "BudgetExceeded", "DesignerUnreachable",
            "Budget",
-           "OpenAIDesigner", "DESIGNERS", "make_designer", "estimate_tokens"]
+           "OpenAIDesigner", "openai_api_key", "DESIGNERS", "make_designer", "estimate_tokens"]
 
 
 def estimate_tokens(messages: Sequence[Mapping[str, str]]) -> int:
@@ -97,6 +97,16 @@ class Budget:
 _RETRY_STATUS = frozenset({408, 409, 429})
 
 
+def openai_api_key(config: EvolutionConfig, api_key: str | None = None) -> str:
+    """The key the openai designer sends (``api_key``, else OPENAI_API_KEY; '' for a keyless local server);
+    callers that start long work first check it here, before anything runs."""
+    key = api_key if api_key is not None else os.environ.get("OPENAI_API_KEY", "")
+    if not key and not config.base_url:
+        raise ValueError("designer 'openai' needs OPENAI_API_KEY in the environment (or base_url set to a "
+                         "local OpenAI-compatible server)")
+    return key
+
+
 class OpenAIDesigner:
     """Chat completions through the official ``openai`` SDK, against any OpenAI-compatible endpoint.
 
@@ -113,10 +123,7 @@ class OpenAIDesigner:
                  api_key: str | None = None, sleep: Callable[[float], None] = time.sleep) -> None:
         import openai
 
-        key = api_key if api_key is not None else os.environ.get("OPENAI_API_KEY", "")
-        if not key and not config.base_url:
-            raise ValueError("designer 'openai' needs OPENAI_API_KEY in the environment (or base_url set to a "
-                             "local OpenAI-compatible server)")
+        key = openai_api_key(config, api_key)
         self.name = "openai"
         self._openai = openai
         self._config = config

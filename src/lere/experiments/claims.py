@@ -65,12 +65,19 @@ def _per_layout(sample: Mapping[str, Any], name: str) -> np.ndarray:
     if values.ndim != 2 or values.size == 0:
         raise ValueError(f"samples[{name!r}]['S_ep'] must be a non-empty list of per-training-seed lists of "
                          f"equal length, got shape {values.shape}")
+    seeds = sample["test_seeds"]
+    if seeds and len(seeds) != values.shape[1]:
+        raise ValueError(f"samples[{name!r}]: {len(seeds)} test_seeds but {values.shape[1]} S_ep per training seed")
     return values.mean(axis=0)
 
 
 def _ci(values: np.ndarray) -> tuple[float, float] | None:
     lo, hi = t_interval(values)
     return None if np.isnan(lo) else (lo, hi)
+
+
+def _seeds(n: int) -> str:
+    return f"{n} test seed" + ("" if n == 1 else "s")
 
 
 def _fmt_ci(ci: tuple[float, float] | None) -> str:
@@ -91,14 +98,14 @@ def compare(claim: str, paper: str, a: str, b: str, samples: Mapping[str, Mappin
         ci = _ci(d)
         verdict = OPEN if ci is None or ci[0] <= 0.0 <= ci[1] else HOLDS if ci[0] > 0.0 else FAILS
         return Claim(claim, paper, f"{head}; diff {d.mean():+.2f} {_fmt_ci(ci)}",
-                     f"paired, {d.size} test seeds", verdict, float(d.mean()), ci)
+                     f"paired, {_seeds(d.size)}", verdict, float(d.mean()), ci)
     ci_a, ci_b = _ci(x), _ci(y)
     if ci_a is None or ci_b is None:
         verdict = OPEN
     else:
         verdict = HOLDS if ci_a[0] > ci_b[1] else FAILS if ci_a[1] < ci_b[0] else OPEN
     return Claim(claim, paper, f"{prefix}{x.mean():.2f} {_fmt_ci(ci_a)} vs {y.mean():.2f} {_fmt_ci(ci_b)}",
-                 f"intervals, {x.size} vs {y.size} test seeds (different seeds)", verdict,
+                 f"intervals, {x.size} vs {_seeds(y.size)} (different seeds)", verdict,
                  float(x.mean() - y.mean()))
 
 
@@ -130,7 +137,7 @@ def _cross_eval_claims(s: Mapping[str, Mapping[str, Any]]) -> list[Claim]:
         im = f"{method}-IM"
         prefix = ""
         if f"{im}:im" in s and f"{im}:fm" in s:
-            s_im, s_fm = _per_layout(s[f"{im}:im"], im).mean(), _per_layout(s[f"{im}:fm"], im).mean()
+            s_im, s_fm = (_per_layout(s[k], k).mean() for k in (f"{im}:im", f"{im}:fm"))
             prefix = f"Delta_drop {_pct(delta_drop(s_im, s_fm))}; S_IM vs S_FM "
         rows.append(compare(f"{im} drops under FM tests (Delta_drop > 0)", _pct(paper[im]["drop"], 2),
                             f"{im}:im", f"{im}:fm", s, prefix))
@@ -138,7 +145,7 @@ def _cross_eval_claims(s: Mapping[str, Mapping[str, Any]]) -> list[Claim]:
         im, fm = f"{method}-IM", f"{method}-FM"
         prefix = ""
         if f"{fm}:fm" in s and f"{im}:fm" in s:
-            s_fm, s_im = _per_layout(s[f"{fm}:fm"], fm).mean(), _per_layout(s[f"{im}:fm"], im).mean()
+            s_fm, s_im = (_per_layout(s[k], k).mean() for k in (f"{fm}:fm", f"{im}:fm"))
             prefix = f"Delta_gain {_pct(delta_gain(s_fm, s_im))}; "
         rows.append(compare(f"{fm} beats {im} under FM tests (Delta_gain > 0)",
                             f"{_pct(paper[fm]['gain'], 2)} ({fm_rows[fm]:.2f} vs {fm_rows[im]:.2f})",

@@ -33,5 +33,10 @@ def run(ctx: ReproContext) -> ExperimentOutput:
         out.notes.append("These runs used the offline designer (a deterministic rule-based reward editor in this "
                          "project, not an LLM): it sends no queries and uses no tokens, so those cells are 0, and "
                          "its executability is by construction. Point `lere reproduce` at an OpenAI-compatible "
-                         "endpoint (`[evolution] designer = \"openai\"`) to measure an LLM.")
+                         "endpoint (`--designer openai --model M [--base-url URL]`) to measure an LLM.")
+    else:
+        evo = ctx.base.evolution
+        out.notes.append(f"Designer: {designer}, model {evo.model!r} at {evo.base_url or 'the SDK default endpoint'}. "
+                         "Queries count every request sent (retries included) and tokens the usage the endpoint "
+                         "reported; each request and reply is logged in evolution/<variant>/llm/.")
     return out

@@ -134,6 +134,10 @@ def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: 
     if unknown:
         raise ValueError(f"only: unknown experiment(s) {unknown}; valid: {list(EXPERIMENTS)}")
     base = config if config is not None else LereConfig()
+    if base.evolution.designer == "openai" and {"ablation", "efficiency"} & set(selected):
+        from lere.evolution.designers import openai_api_key
+
+        openai_api_key(base.evolution)  # no key for the evolution runs: say so before hours of other experiments
     out = Path(out)
     stamp = {"preset": preset, "seed": seed, "config": config_to_dict(base)}
     stamp_path = out / "reproduce.json"
