@@ -49,7 +49,8 @@ def _table(outputs: dict[str, ExperimentOutput], key: str, name: str):
 
 
 def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str, learner: str = "shared") -> list[str]:
-    """Plain statements of where our results agree with the paper's claims and where they do not."""
+    """Plain statements of how our setting differs from the paper's (the claims themselves are judged in the
+    claims table, :mod:`lere.experiments.claims`)."""
     lines = []
     if learner == "paper":
         lines.append("Learner: the paper's MADDPG (Section VI-B: one actor and one centralized critic per UAV, the "
@@ -76,21 +77,6 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str,
         held = sum(row[1] == "yes" for row in trends.rows)
         lines.append(f"Flight model: {held} of {len(trends.rows)} of the paper's Section IV trends hold in our model "
                      "(table in the flight section).")
-    table = _table(outputs, "cross_eval", "cross_eval")
-    if table is not None:
-        rows = {row[0]: row for row in table.rows}
-        drops = {name[:-3]: row[7] for name, row in rows.items() if name.endswith("-IM")}
-        gains = {name[:-3]: row[9] for name, row in rows.items() if name.endswith("-FM")}
-        positive_drop = [m for m, d in drops.items() if isinstance(d, float) and d > 0]
-        positive_gain = [m for m, g in gains.items() if isinstance(g, float) and g > 0]
-        lines.append(f"Paper: every IM-trained policy loses S_ep under FM tests (Delta_drop 38-46 %). Ours: positive "
-                     f"Delta_drop for {positive_drop or 'none'} of {list(drops)}.")
-        lines.append(f"Paper: FM training beats IM training under FM tests (Delta_gain 33-60 %). Ours: positive "
-                     f"Delta_gain for {positive_gain or 'none'} of {list(gains)}.")
-        fm = {name: row[3] for name, row in rows.items() if name.endswith("-FM")}
-        best = max(fm, key=lambda k: fm[k])
-        lines.append(f"Paper: LERE-FM has the highest FM-test S_ep. Ours: the highest is {best} "
-                     f"({fm[best]:.2f} bit/s/Hz).")
     table = _table(outputs, "oracle", "oracle")
     if table is not None:
         rows = {row[0]: row[1] for row in table.rows}
@@ -100,15 +86,9 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str,
         if weak:
             lines.append(f"At this budget the MADDPG policies {weak} score below the random/hover baselines "
                          f"({floor:.2f} bit/s/Hz) and far below K-means-PPA ({rows.get('K-means-PPA', float('nan')):.2f}); "
-                         "they have not learned the task, so the reward-design comparisons above compare "
+                         "they have not learned the task, so the claims table's reward-design comparisons compare "
                          "near-untrained policies. The paper's ordering can only be tested at a training budget "
                          "where MADDPG beats these baselines.")
-    table = _table(outputs, "ablation", "ablation")
-    if table is not None:
-        rows = {row[0]: row[1] for row in table.rows}
-        better = [k for k, v in rows.items() if k != "Full LERE" and rows["Full LERE"] >= v]
-        lines.append(f"Paper: Full LERE beats every ablated variant. Ours: Full LERE >= {better or 'none'} "
-                     f"of {[k for k in rows if k != 'Full LERE']}.")
     return lines
 
 
