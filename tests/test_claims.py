@@ -126,7 +126,9 @@ def test_ablation_and_efficiency_claims():
 
 def test_claims_come_from_the_stored_results_and_reach_report_and_summary(tmp_path):
     path = tmp_path / "experiments" / "cross_eval.json"
-    cross_eval().save(path)
+    output = cross_eval()
+    output.tables.append(Table(name="cross_eval", caption="cross table", columns=["policy"], rows=[["x"]]))
+    output.save(path)
     stored = ExperimentOutput.load(path)
     claims = compute_claims({"cross_eval": stored})
     header = {"title": "t", "label": "L", "preset": "smoke", "seed": 0, "designer": "offline", "started": "now",
@@ -136,6 +138,10 @@ def test_claims_come_from_the_stored_results_and_reach_report_and_summary(tmp_pa
     assert md.index("## Claims of the paper") < md.index("## Discussion")
     assert "| LERE-FM > EUREKA-FM (FM tests) | 6.58 vs 3.73 | 9.00 vs 5.00; diff +4.00 [4.00, 4.00] | paired, 3 " \
            "test seeds | holds |" in md
+    html = (tmp_path / "report.html").read_text()
+    claims_html = html[html.index("<h2>Claims of the paper</h2>"):html.index("<h2>Discussion")]
+    assert "<th>verdict</th>" in claims_html and "<td>LERE-FM &gt; EUREKA-FM (FM tests)</td>" in claims_html
+    assert "cross table" not in claims_html
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["claims"] == [c.to_json() for c in claims] and "config_toml" not in summary
     assert summary["experiments"]["cross_eval"]["title"] == "cross"

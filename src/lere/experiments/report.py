@@ -76,8 +76,8 @@ def write_report(out: Path, outputs: Sequence[ExperimentOutput], header: dict[st
     md: list[str] = [f"# {header['title']}", "", f"**{header['label']}**", ""]
     for key in ("preset", "seed", "designer", "started", "total_wall_time_s"):
         md.append(f"- {key.replace('_', ' ')}: {format_cell(header[key])}")
-    table = claims_table(claims)
-    md += ["", "## Claims of the paper", "", _md_table(table), "", *[f"- {rule}" for rule in RULES]]
+    claims_tab = claims_table(claims)
+    md += ["", "## Claims of the paper", "", _md_table(claims_tab), "", *[f"- {rule}" for rule in RULES]]
     md += ["", "## Discussion: where ours differ from the paper", ""]
     md += [f"- {line}" for line in discussion]
     for exp in outputs:
@@ -107,7 +107,7 @@ def write_report(out: Path, outputs: Sequence[ExperimentOutput], header: dict[st
         f"<h1>{html.escape(header['title'])}</h1><p class='label'>{html.escape(header['label'])}</p><ul>"]
     for key in ("preset", "seed", "designer", "started", "total_wall_time_s"):
         parts.append(f"<li>{key.replace('_', ' ')}: {html.escape(format_cell(header[key]))}</li>")
-    parts.append(f"</ul><h2>Claims of the paper</h2>{_html_table(table)}<ul>"
+    parts.append(f"</ul><h2>Claims of the paper</h2>{_html_table(claims_tab)}<ul>"
                  + "".join(f"<li>{html.escape(rule)}</li>" for rule in RULES) + "</ul>")
     parts.append("<h2>Discussion: where ours differ from the paper</h2><ul>")
     parts += [f"<li>{html.escape(line)}</li>" for line in discussion]
