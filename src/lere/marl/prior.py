@@ -204,7 +204,7 @@ def kmeans_centres(points: np.ndarray, n_clusters: int) -> np.ndarray:
             for j in range(k):
                 label[j] = -1
             for _ in range(KMEANS_ITERATIONS):
-                inertia, moved = 0.0, False
+                moved = False
                 for j in range(k):
                     best, best_d = 0, np.inf
                     for c in range(n_clusters):
@@ -213,23 +213,29 @@ def kmeans_centres(points: np.ndarray, n_clusters: int) -> np.ndarray:
                             best, best_d = c, d
                     moved |= label[j] != best
                     label[j] = best
-                    inertia += best_d
                 if not moved:                     # converged: the centres are the means of the labels
                     break
-                sums[:] = 0.0
-                for j in range(k):
-                    sums[label[j], 0] += pts[j, 0]
-                    sums[label[j], 1] += pts[j, 1]
-                    sums[label[j], 2] += 1.0
-                for c in range(n_clusters):
-                    if sums[c, 2] > 0.0:          # an empty cluster keeps its centre
-                        centres[c, 0] = sums[c, 0] / sums[c, 2]
-                        centres[c, 1] = sums[c, 1] / sums[c, 2]
+                _cluster_means(pts, label, centres, sums)
             inertia = _hartigan_refine(pts, label, centres, sums)
             if inertia < best_inertia:
                 best_inertia = inertia
                 out[i] = centres
     return out
+
+
+@numba.njit(cache=True)
+def _cluster_means(pts: np.ndarray, label: np.ndarray, centres: np.ndarray, sums: np.ndarray) -> None:
+    """Centres (C, 2) <- the means of the points each label holds; an empty cluster keeps its centre.
+    ``sums`` (C, 3) ends holding the per-cluster coordinate sums and counts."""
+    sums[:] = 0.0
+    for j in range(pts.shape[0]):
+        sums[label[j], 0] += pts[j, 0]
+        sums[label[j], 1] += pts[j, 1]
+        sums[label[j], 2] += 1.0
+    for c in range(centres.shape[0]):
+        if sums[c, 2] > 0.0:
+            centres[c, 0] = sums[c, 0] / sums[c, 2]
+            centres[c, 1] = sums[c, 1] / sums[c, 2]
 
 
 @numba.njit(cache=True)
@@ -240,15 +246,7 @@ def _hartigan_refine(pts: np.ndarray, label: np.ndarray, centres: np.ndarray, su
     escapes many of its poor local minima at the cost of a few passes. Returns the final inertia.
     ``sums`` (C, 3) is scratch; ``label`` and ``centres`` are updated in place."""
     k, n_clusters = pts.shape[0], centres.shape[0]
-    sums[:] = 0.0
-    for j in range(k):
-        sums[label[j], 0] += pts[j, 0]
-        sums[label[j], 1] += pts[j, 1]
-        sums[label[j], 2] += 1.0
-    for c in range(n_clusters):
-        if sums[c, 2] > 0.0:
-            centres[c, 0] = sums[c, 0] / sums[c, 2]
-            centres[c, 1] = sums[c, 1] / sums[c, 2]
+    _cluster_means(pts, label, centres, sums)
     for _ in range(4 * k):
         moved = False
         for j in range(k):
