@@ -1,5 +1,6 @@
 """The K-means observation prior: its clustering against an exhaustive optimum, its invariance to the
-frame and order of an observation, and the agents' agreement on one matching without talking."""
+frame and order of an observation, the agents' agreement on one matching and one searched altitude
+without talking, and that altitude against every fixed one."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 
+from lere.baselines.kmeans_ppa import ppa_mean_se
 from lere.config import MaddpgConfig, ScenarioConfig
 from lere.env import UavCellFreeEnv
 from lere.marl.prior import ObservationPrior, kmeans_centres
@@ -79,9 +81,10 @@ def test_agents_agree_on_one_clustering_and_one_matching(seed):
         np.testing.assert_array_equal(mine.argmax(axis=0), np.argsort(cols)[owner])
 
 
-def test_joint_minibatch_prior_equals_the_per_agent_prior():
+@pytest.mark.parametrize("altitudes", [1, 7])
+def test_joint_minibatch_prior_equals_the_per_agent_prior(altitudes):
     sc = ScenarioConfig()
-    prior = ObservationPrior(sc, 0.25, "kmeans-ppa")
+    prior = ObservationPrior(sc, 0.25, "kmeans-ppa", altitudes)
     batch = np.stack([obs for obs, *_ in _states(sc, 5, 8)])                          # (B, M, O)
     per_agent = prior.features(torch.as_tensor(batch, dtype=torch.float64))
     joint = prior.features(torch.as_tensor(batch, dtype=torch.float64), joint=True)
@@ -91,9 +94,11 @@ def test_joint_minibatch_prior_equals_the_per_agent_prior():
 
 def test_kmeans_prior_learner_starts_at_its_prior_and_refuses_too_few_ues():
     sc = ScenarioConfig()
-    agent = SharedMADDPG(sc, MaddpgConfig(prior="kmeans-ppa"), seed=0)
+    config = MaddpgConfig(prior="kmeans-ppa")
+    agent = SharedMADDPG(sc, config, seed=0)
     obs = next(_states(sc, 2, 1))[0]
-    expected = prior_action = ObservationPrior(sc, 0.25, "kmeans-ppa").action(torch.as_tensor(obs)).numpy()
+    prior = ObservationPrior(sc, config.prior_altitude, "kmeans-ppa", config.prior_altitudes)
+    expected = prior_action = prior.action(torch.as_tensor(obs)).numpy()
     # the untrained residual is small, so the action stays near the prior (far steps saturate at the clip)
     assert np.abs(agent.act(obs) - np.clip(expected, -0.9, 0.9)).max() < 0.35
     assert prior_action.shape == (sc.n_uavs, 3 + sc.n_ues)
@@ -101,3 +106,28 @@ def test_kmeans_prior_learner_starts_at_its_prior_and_refuses_too_few_ues():
         ObservationPrior(ScenarioConfig(n_uavs=4, n_ues=3), 0.25, "kmeans-ppa")
     with pytest.raises(ValueError, match="kind"):
         ObservationPrior(sc, 0.25, "voronoi")
+    for bad in (0, 65, True, 2.0):
+        with pytest.raises(ValueError, match="altitudes"):
+            ObservationPrior(sc, 0.25, "kmeans-ppa", bad)
+
+
+def test_searched_altitude_is_shared_by_the_agents_and_beats_every_fixed_altitude():
+    # A vertical reach of 150 m lets one step's action show the target altitude z_m + a_z dq_z unclipped.
+    sc = ScenarioConfig(max_displacement=(50.0, 50.0, 150.0))
+    prior = ObservationPrior(sc, 0.25, "kmeans-ppa", altitudes=7)
+    candidates = np.linspace(*sc.altitude_range, 7)
+    picked, table = [], []
+    for seed in range(8):
+        obs, q, ue, _ = next(_states(sc, 100 + seed, 1))
+        action = prior.action(torch.as_tensor(obs)).numpy()
+        altitude = q[:, 2] + action[:, 2] * sc.max_displacement[2]
+        np.testing.assert_allclose(altitude, altitude[0], atol=1e-3)      # one altitude for all agents
+        assert np.min(np.abs(candidates - altitude[0])) < 1e-3
+        # An independent score: more draws, another seed, the true layout in the world frame.
+        centres = kmeans_centres(ue[None, :, :2], sc.n_uavs)[0]
+        sets = np.stack([np.column_stack([centres, np.full(sc.n_uavs, z)]) for z in candidates])
+        scores = ppa_mean_se(sets, ue, sc, realizations=400, seed=99)
+        picked.append(scores[np.argmin(np.abs(candidates - altitude[0]))])
+        table.append(scores)
+        assert picked[-1] >= scores.max() - 0.25
+    assert np.mean(picked) > np.max(np.mean(table, axis=0))

@@ -96,7 +96,8 @@ def test_lloyd_rule_reaches_a_centroidal_voronoi_configuration_under_im():
 def test_untrained_shared_actor_is_its_prior():
     sc = ScenarioConfig()
     agent = SharedMADDPG(sc, MaddpgConfig(), seed=0)
-    prior = ObservationPrior(sc, MaddpgConfig().prior_altitude, MaddpgConfig().prior)
+    config = MaddpgConfig()
+    prior = ObservationPrior(sc, config.prior_altitude, config.prior, config.prior_altitudes)
     _, steps = _trajectory(sc, 2, 3)
     for obs, *_ in steps:
         expected = np.clip(prior.action(torch.as_tensor(obs)).numpy(), -PRIOR_CLIP, PRIOR_CLIP)

@@ -117,7 +117,11 @@ class MaddpgConfig:
                        "optimum) or 'none'",
                        choices=("lloyd-ppa", "kmeans-ppa", "none"))
     prior_altitude: float = param(0.25, "(shared) the prior's altitude as a fraction of Q's altitude range "
-                                  "(0 = z_min, 1 = z_max)", 0.0, 1.0)
+                                  "(0 = z_min, 1 = z_max); the lloyd-ppa prior, and kmeans-ppa with "
+                                  "prior_altitudes = 1", 0.0, 1.0)
+    prior_altitudes: int = param(7, "(shared, kmeans-ppa prior) common altitudes searched per layout, evenly "
+                                 "spread over Q's range, as K-means-PPA does (highest PPA SE at the K-means "
+                                 "centres; one search per layout); 1: the fixed prior_altitude", 1, 64)
     anchor_weight: float = param(0.02, "(shared) weight of the L2 anchor on the actor's residual (pre-tanh) "
                                  "against the Q term normalised by its mean magnitude (TD3+BC); it never "
                                  "decays, so the critic's gradient cannot walk the policy far off the prior "

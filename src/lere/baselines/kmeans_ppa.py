@@ -27,9 +27,10 @@ from scipy.optimize import linear_sum_assignment
 
 from lere.env.actions import map_power, position_to_action, power_to_action
 from lere.env.uav_env import UavCellFreeEnv
-from lere.radio import channel_statistics, downlink_se
+from lere.config import ScenarioConfig
+from lere.radio import channel_statistics_batch, downlink_se
 
-__all__ = ["KMeansPPA", "ppa_power", "kmeans_targets"]
+__all__ = ["KMeansPPA", "ppa_power", "kmeans_targets", "ppa_mean_se"]
 
 
 def ppa_power(beta: np.ndarray) -> np.ndarray:
@@ -38,6 +39,20 @@ def ppa_power(beta: np.ndarray) -> np.ndarray:
     if beta.ndim != 2 or not np.all(np.isfinite(beta)) or np.any(beta <= 0.0):
         raise ValueError(f"beta must be a finite positive (M, K) array, got shape {beta.shape}")
     return beta / beta.sum(axis=1, keepdims=True)
+
+
+def ppa_mean_se(uav_sets: np.ndarray, ue_pos: np.ndarray, scenario: ScenarioConfig, realizations: int,
+                seed: int, area: tuple[float, float] | None = None) -> np.ndarray:
+    """Average downlink SE [bit/s/Hz] (A,) of each candidate deployment ``uav_sets`` (A,M,3) serving the
+    UEs at ``ue_pos`` (K,3) with PPA power (through the env's power mapping); common random numbers:
+    every candidate's channel statistics are drawn from a generator seeded ``seed``, so candidates
+    differ only by their geometry. ``area`` as in :func:`lere.radio.channel_statistics`."""
+    uav_sets = np.asarray(uav_sets, dtype=np.float64)
+    ue = np.broadcast_to(np.asarray(ue_pos, dtype=np.float64), (uav_sets.shape[0], *np.shape(ue_pos)))
+    rngs = [np.random.default_rng(seed) for _ in range(uav_sets.shape[0])]
+    stats = channel_statistics_batch(uav_sets, ue, scenario.radio, realizations, rngs, area=area)
+    return np.array([float(np.mean(downlink_se(st, map_power(power_to_action(ppa_power(st.beta), scenario),
+                                                                 scenario)))) for st in stats])
 
 
 def kmeans_targets(ue_xy: np.ndarray, uav_pos: np.ndarray, altitude: float, n_init: int,
@@ -89,19 +104,11 @@ class KMeansPPA:
             candidates = np.linspace(z_lo, z_hi, self.n_altitudes)
         else:
             candidates = np.array([0.5 * (z_lo + z_hi)])
-        self.altitude_scores = {}
-        best = None
-        for z in candidates:
-            targets = kmeans_targets(ue[:, :2], start, float(z), self.n_init, random_state)
-            # Common random numbers across the candidates: the same generator state for each.
-            rng = np.random.default_rng(random_state)
-            stats = channel_statistics(targets, ue, cfg.radio, env.realizations, rng, area=tuple(cfg.area_size))
-            rho = map_power(power_to_action(ppa_power(stats.beta), cfg), cfg)
-            score = float(np.mean(downlink_se(stats, rho)))
-            self.altitude_scores[float(z)] = score
-            if best is None or score > best[0]:
-                best = (score, float(z), targets)
-        _, self.altitude, self.targets = best
+        sets = np.stack([kmeans_targets(ue[:, :2], start, float(z), self.n_init, random_state) for z in candidates])
+        scores = ppa_mean_se(sets, ue, cfg, env.realizations, random_state, area=tuple(cfg.area_size))
+        self.altitude_scores = {float(z): float(v) for z, v in zip(candidates, scores)}
+        best = int(np.argmax(scores))     # the first of equal scores, as a strict '>' scan
+        self.altitude, self.targets = float(candidates[best]), sets[best]
 
     def act(self, obs: np.ndarray, env: UavCellFreeEnv) -> np.ndarray:
         if self.targets is None:

@@ -17,6 +17,12 @@ u_k - q_m (``ue_rel``), every other UAV's offset q_i - q_m (``nbr_rel``), its ow
   the observation, so all agents agree on it without talking. Lloyd's rule from the UAVs' positions
   stops in the nearest local optimum; the restarts reach K-means-PPA's clustering (docs/design.md
   "Learner");
+- the **altitude search** of the K-means step (``altitudes > 1``): the common altitude among
+  ``altitudes`` candidates spread over Q's range with the highest average SE at the K-means centres
+  under PPA power (:func:`lere.baselines.kmeans_ppa.ppa_mean_se`, :data:`ALTITUDE_REALIZATIONS` draws
+  from a fixed seed), as K-means-PPA searches it. Every agent evaluates the same canonical geometry (UEs
+  and centres relative to the UE centroid, sorted by x), so they agree; the result is a function of
+  the layout alone and is memoised per layout, so it costs one search per episode, not per step;
 - **PPA power**: rho_mk = beta_mk / sum_k' beta_mk' (Özdogan et al. 2019), written as a power action
   through the env's mapping exactly as :func:`lere.env.actions.power_to_action` does.
 
@@ -29,11 +35,13 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections import OrderedDict
 
 import numba
 import numpy as np
 import torch
 
+from lere.baselines.kmeans_ppa import ppa_mean_se
 from lere.config import ScenarioConfig
 from lere.env.observation import GAIN_OFFSET_DB, GAIN_SCALE_DB, observation_layout
 
@@ -47,18 +55,27 @@ KMEANS_ITERATIONS = 10
 settle in 2-5)"""
 MAX_MATCHED_UAVS = 7
 """the K-means prior enumerates all M! cluster-to-UAV matchings (5040 at M = 7)"""
+ALTITUDE_REALIZATIONS = 8
+"""channel draws per candidate of the altitude search: on 30 selection layouts the altitude R = 8 picks
+scores 5.30 bit/s/Hz at R = 200 against 5.31 for the R = 200 choice (docs/design.md "Learner")"""
+ALTITUDE_CACHE_SIZE = 4096
+"""layouts whose searched altitude is memoised (a replay buffer of 10^5 slots holds 10^3 episodes)"""
 
 
 class ObservationPrior:
     """Assignment features and the prior action of observations ``(..., O)``.
 
     ``altitude_fraction`` places the step's altitude in Q's altitude range (0 = z_min); ``kind`` is one
-    of :data:`PRIOR_KINDS` (see the module docstring).
+    of :data:`PRIOR_KINDS` (see the module docstring); ``altitudes`` > 1 replaces the fixed altitude of
+    the K-means step by a search over that many common altitudes (the Lloyd step keeps the fixed one).
     """
 
-    def __init__(self, scenario: ScenarioConfig, altitude_fraction: float, kind: str = "lloyd-ppa") -> None:
+    def __init__(self, scenario: ScenarioConfig, altitude_fraction: float, kind: str = "lloyd-ppa",
+                 altitudes: int = 1) -> None:
         if not 0.0 <= altitude_fraction <= 1.0:
             raise ValueError(f"altitude_fraction must lie in [0, 1], got {altitude_fraction!r}")
+        if isinstance(altitudes, bool) or not isinstance(altitudes, (int, np.integer)) or not 1 <= altitudes <= 64:
+            raise ValueError(f"altitudes must be an integer in [1, 64], got {altitudes!r}")
         if kind not in PRIOR_KINDS:
             raise ValueError(f"kind must be one of {PRIOR_KINDS}, got {kind!r}")
         if kind == "kmeans-ppa" and not 1 <= scenario.n_uavs <= min(scenario.n_ues, MAX_MATCHED_UAVS):
@@ -72,6 +89,9 @@ class ObservationPrior:
         z_lo, z_hi = scenario.altitude_range
         self.z_low, self.z_extent = z_lo, z_hi - z_lo
         self.z_target = z_lo + altitude_fraction * (z_hi - z_lo)
+        self.scenario = scenario
+        self.altitude_candidates = np.linspace(z_lo, z_hi, altitudes) if kind == "kmeans-ppa" and altitudes > 1 else None
+        self._altitude_memo: OrderedDict[bytes, float] = OrderedDict()
         self.geo_scale = torch.tensor([scenario.area_size[0], scenario.area_size[1], z_hi], dtype=torch.float32)
         self.dq_max = torch.tensor(scenario.max_displacement, dtype=torch.float32)
         self.power_gain = float(scenario.power_action_gain)
@@ -115,18 +135,21 @@ class ObservationPrior:
         nearest = torch.gather(ue[..., :2], -2, own.argmin(dim=-1)[..., None, None].expand(*own.shape[:-1], 1, 2))
         return mine, torch.where(count > 0, centroid, nearest.squeeze(-2))
 
-    def _kmeans_target(self, obs: torch.Tensor, joint: bool) -> tuple[torch.Tensor, torch.Tensor]:
-        """'Mine' (..., K) and the horizontal offset to my matched K-means centre (..., 2)."""
+    def _kmeans_target(self, obs: torch.Tensor, joint: bool) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """'Mine' (..., K), the horizontal offset to my matched K-means centre (..., 2) and the altitude
+        [m] to fly at (..., 1)."""
         ue, nbr = self._offsets(obs)
         points = ue[..., :2]                                                                 # (..., K, 2)
         if joint:
             # obs (..., M, O) of one time step: the agents see one layout, so cluster it once, in agent
             # 0's frame, and shift the centres into agent m's frame by q_m - q_0 (agent 0's nbr_rel).
             centres = self._cluster(points[..., 0, :, :])                                    # (..., C, 2)
+            altitude = self._altitude(ue[..., 0, :, :], centres).unsqueeze(-2).expand(*points.shape[:-2], 1)
             shift = torch.cat([torch.zeros_like(nbr[..., 0, :1, :2]), nbr[..., 0, :, :2]], dim=-2)
             centres = centres.unsqueeze(-3) - shift.unsqueeze(-2)                            # (..., M, C, 2)
         else:
             centres = self._cluster(points)                                                  # (..., C, 2)
+            altitude = self._altitude(ue, centres)
         uavs = torch.cat([torch.zeros_like(points[..., :1, :]), nbr[..., :2]], dim=-2)      # (..., M, 2), me first
         dist = torch.linalg.vector_norm(uavs.unsqueeze(-2) - centres.unsqueeze(-3), dim=-1)  # (..., UAV, centre)
         # cost of every matching: sum over UAVs i of dist[i, matching[i]]
@@ -135,7 +158,40 @@ class ObservationPrior:
         mine_centre = self._matchings[:, 0][cost.argmin(dim=-1)]                            # (...,)
         target = torch.gather(centres, -2, mine_centre[..., None, None].expand(*mine_centre.shape, 1, 2)).squeeze(-2)
         label = torch.linalg.vector_norm(points.unsqueeze(-2) - centres.unsqueeze(-3), dim=-1).argmin(dim=-1)
-        return (label == mine_centre.unsqueeze(-1)).to(obs.dtype), target
+        return (label == mine_centre.unsqueeze(-1)).to(obs.dtype), target, altitude
+
+    def _altitude(self, ue: torch.Tensor, centres: torch.Tensor) -> torch.Tensor:
+        """The altitude [m] (..., 1) of the K-means step for UE offsets (..., K, 3) and centres (..., C, 2)
+        in one frame: the fixed prior altitude, or the searched one (see the module docstring)."""
+        lead = ue.shape[:-2]
+        if self.altitude_candidates is None:
+            return torch.full((*lead, 1), self.z_target, dtype=ue.dtype)
+        ue_xy = ue[..., :2].detach().reshape(-1, self.n_ues, 2).to("cpu", torch.float64).numpy()
+        cen = centres.detach().reshape(-1, self.n_uavs, 2).to("cpu", torch.float64).numpy()
+        origin = ue_xy.mean(axis=1, keepdims=True)
+        ue_c, cen_c = ue_xy - origin, cen - origin
+        ue_c = np.take_along_axis(ue_c, np.argsort(ue_c[..., 0], axis=1)[..., None], axis=1)
+        cen_c = np.take_along_axis(cen_c, np.argsort(cen_c[..., 0], axis=1)[..., None], axis=1)
+        # Observations are float32: rounding to 0.1 m makes every agent's view of a layout one key.
+        keys = np.round(ue_c, 1)
+        out = np.empty(ue_xy.shape[0])
+        for i in range(ue_xy.shape[0]):
+            key = keys[i].tobytes()
+            if key not in self._altitude_memo:
+                self._altitude_memo[key] = self._search_altitude(ue_c[i], cen_c[i])
+                if len(self._altitude_memo) > ALTITUDE_CACHE_SIZE:
+                    self._altitude_memo.popitem(last=False)
+            self._altitude_memo.move_to_end(key)
+            out[i] = self._altitude_memo[key]
+        return torch.from_numpy(out).to(ue.dtype).reshape(*lead, 1)
+
+    def _search_altitude(self, ue_xy: np.ndarray, centres: np.ndarray) -> float:
+        """The candidate altitude [m] with the highest PPA SE at the centres (C,2) for the UEs (K,2)."""
+        z = self.altitude_candidates
+        ue = np.column_stack([ue_xy, np.full(self.n_ues, self.scenario.radio.ue_height)])
+        sets = np.concatenate([np.broadcast_to(centres, (z.size, *centres.shape)),
+                               np.broadcast_to(z[:, None, None], (z.size, centres.shape[0], 1))], axis=-1)
+        return float(z[int(np.argmax(ppa_mean_se(sets, ue, self.scenario, ALTITUDE_REALIZATIONS, seed=0)))])
 
     def _cluster(self, points: torch.Tensor) -> torch.Tensor:
         """K-means centres (..., M, 2) of UE offsets (..., K, 2), by the compiled kernel (no gradient)."""
@@ -152,10 +208,11 @@ class ObservationPrior:
         """
         if self.kind == "lloyd-ppa":
             mine, centroid = self._lloyd_target(obs)
+            altitude = torch.full_like(centroid[..., :1], self.z_target)
         else:
-            mine, centroid = self._kmeans_target(obs, joint)
+            mine, centroid, altitude = self._kmeans_target(obs, joint)
         z = self.z_low + obs[..., self.blocks["position"]][..., 2:3] * self.z_extent
-        move = torch.cat([centroid, self.z_target - z], dim=-1)
+        move = torch.cat([centroid, altitude.to(z) - z], dim=-1)
         step = torch.clamp(move / self.dq_max, -1.0, 1.0)
         assignment = torch.cat([mine, mine.mean(dim=-1, keepdim=True)], dim=-1)
         return assignment, torch.cat([step, self._ppa_action(obs)], dim=-1)

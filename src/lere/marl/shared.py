@@ -66,7 +66,7 @@ class SharedMADDPG:
         self.seed = int(seed)
         m = self.n_agents
         self.prior = ObservationPrior(scenario, config.prior_altitude,
-                                    "lloyd-ppa" if config.prior == "none" else config.prior)
+                                    "lloyd-ppa" if config.prior == "none" else config.prior, config.prior_altitudes)
         blocks = dict(observation_layout(scenario))
         self._own_blocks = torch.cat([torch.arange(blocks[b].start, blocks[b].stop) for b in ("position", "velocity")])
         # others[m] lists the UAVs other than m in ascending index (the order of the nbr_rel block)
