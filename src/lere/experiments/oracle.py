@@ -1,12 +1,20 @@
 """Beyond the paper: an FM-scored black-box search as a reference for what is achievable.
 
 For each test layout (UEs and initial UAV states of a fixed test seed), scipy's differential
-evolution searches the M target positions in Q. A candidate is scored by running the real FM
-episode: every slot each UAV commands the (per-slot capped) move toward its target, the quadrotors
-fly it under the flight controller, and the downlink uses channel-quality-proportional power at the
-realized positions; the score is the episode's S_ep. The K-means-PPA targets seed the population, so
-the search never reports less than that baseline's deployment. The learned policies and baselines
-are then tested on the same layouts, and the table shows how far each is from the search.
+evolution searches the M target positions in Q, in two stages:
+
+1. **static**: a candidate is scored by the average downlink SE with the UAVs at the targets and PPA
+   power (:func:`lere.baselines.kmeans_ppa.ppa_mean_se`, common random numbers), all of a generation's
+   candidates in one batched radio call: cheap enough for thousands of evaluations, starting from the
+   K-means-PPA targets;
+2. **FM-scored**: a candidate is scored by running the real FM episode (every slot each UAV commands
+   the per-slot capped move toward its target, the quadrotors fly it under the flight controller, the
+   downlink uses PPA power at the realized positions; the score is the episode's S_ep), starting from
+   the static winner.
+
+The K-means-PPA targets and the static winner are FM-scored too, so the search never reports less
+than either. The learned policies and baselines are then tested on the same layouts, and the table
+shows how far each is from the search.
 """
 
 from __future__ import annotations
@@ -16,10 +24,15 @@ import time
 import numpy as np
 from scipy.optimize import differential_evolution
 
+from lere.baselines.kmeans_ppa import ppa_mean_se
 from lere.experiments.core import METHOD_REWARDS, ExperimentOutput, ReproContext, Table
 from lere.experiments.convergence import main_jobs
 
-__all__ = ["TargetPolicy", "fm_score", "search_layout", "run"]
+__all__ = ["TargetPolicy", "fm_score", "static_search", "search_layout", "run"]
+
+STATIC_REALIZATIONS = 32
+"""channel draws per static candidate (common random numbers: the ranking, not the level, matters; 8
+already rank the K-means prior's altitudes as 200 do, docs/design.md "Learner")"""
 
 
 class TargetPolicy:
@@ -60,9 +73,10 @@ def search_layout(ctx: ReproContext, seed: int) -> tuple[np.ndarray, float, floa
     env.reset_arrays(seed=seed)
     kmeans = KMeansPPA(seed=ctx.seed)
     kmeans.reset(env)
-    x0 = kmeans.targets.reshape(-1)
     lo, hi = np.array(scenario.region_low), np.array(scenario.region_high)
     bounds = list(zip(np.tile(lo, scenario.n_uavs), np.tile(hi, scenario.n_uavs)))
+    static, _ = static_search(scenario, env.ue_positions, kmeans.targets, bounds,
+                              ctx.preset.oracle_static_generations, seed=ctx.seed + seed)
     evaluations = 0
 
     def objective(x: np.ndarray) -> float:
@@ -70,14 +84,31 @@ def search_layout(ctx: ReproContext, seed: int) -> tuple[np.ndarray, float, floa
         evaluations += 1
         return -fm_score(env, x.reshape(scenario.n_uavs, 3), seed)
 
-    baseline = -objective(x0)
-    res = differential_evolution(objective, bounds, x0=x0, maxiter=ctx.preset.oracle_generations, popsize=2,
-                                 seed=ctx.seed + seed, polish=False, init="latinhypercube", tol=0.0)
-    best = res.x.reshape(scenario.n_uavs, 3)
-    best_score = -float(res.fun)
-    if baseline > best_score:
-        best, best_score = kmeans.targets, baseline
+    baseline = -objective(kmeans.targets.reshape(-1))
+    candidates = [(baseline, kmeans.targets), (-objective(static.reshape(-1)), static)]
+    res = differential_evolution(objective, bounds, x0=static.reshape(-1), maxiter=ctx.preset.oracle_generations,
+                                 popsize=2, seed=ctx.seed + seed, polish=False, init="latinhypercube", tol=0.0)
+    candidates.append((-float(res.fun), res.x.reshape(scenario.n_uavs, 3)))
+    best_score, best = max(candidates, key=lambda c: c[0])
     return best, best_score, baseline, evaluations
+
+
+def static_search(scenario, ue_positions: np.ndarray, start: np.ndarray, bounds: list[tuple[float, float]],
+                  generations: int, seed: int) -> tuple[np.ndarray, float]:
+    """(targets (M,3), their static score): differential evolution of the M target positions from
+    ``start`` (M,3), each candidate scored by :func:`ppa_mean_se` with the UAVs at the targets
+    (:data:`STATIC_REALIZATIONS` draws, one generator seed for every candidate); a generation is one
+    batched radio call."""
+    m = scenario.n_uavs
+
+    def objective(x: np.ndarray) -> np.ndarray:      # x (3M, S): scipy's vectorized layout
+        sets = np.ascontiguousarray(x.T).reshape(-1, m, 3)
+        return -ppa_mean_se(sets, ue_positions, scenario, STATIC_REALIZATIONS, seed=seed)
+
+    res = differential_evolution(objective, bounds, x0=np.asarray(start, dtype=np.float64).reshape(-1),
+                                 maxiter=generations, popsize=15, seed=seed, polish=False, init="latinhypercube",
+                                 vectorized=True, updating="deferred")
+    return res.x.reshape(m, 3), -float(res.fun)
 
 
 def _policy_scores(ctx: ReproContext, seeds: list[int]) -> dict[str, list[float]]:
@@ -126,9 +157,10 @@ def run(ctx: ReproContext) -> ExperimentOutput:
                                "the differential-evolution search over targets, scored by FM execution, versus the "
                                "policies",
         columns=["policy", "S_ep", "% of search", "search evaluations"], rows=rows))
-    out.notes.append(f"Search: scipy differential evolution, {ctx.preset.oracle_generations} generations, popsize 2 "
-                     f"per dimension, K-means-PPA targets in the initial population; {np.mean(seconds):.1f} s per "
-                     f"layout. The search scores candidates with {ctx.preset.realizations} Monte Carlo realizations "
+    out.notes.append(f"Search: scipy differential evolution, first {ctx.preset.oracle_static_generations} "
+                     f"generations (popsize 15 per dimension) scored by the static SE at the targets from the "
+                     f"K-means-PPA targets, then {ctx.preset.oracle_generations} FM-scored generations (popsize 2 "
+                     f"per dimension) from the static winner; {np.mean(seconds):.1f} s per layout. The search scores candidates with {ctx.preset.realizations} Monte Carlo realizations "
                      "per slot and the same disturbance stream for every candidate of a layout; its winner and "
                      "every policy are then tested the same way (evaluation realizations).")
     return out

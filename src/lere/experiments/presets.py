@@ -50,7 +50,10 @@ class ReproducePreset:
     oracle_layouts: int
     """test layouts of the black-box oracle"""
     oracle_generations: int
-    """differential-evolution generations of the oracle's position search"""
+    """differential-evolution generations of the oracle's FM-scored position search"""
+    oracle_static_generations: int
+    """differential-evolution generations of the oracle's static stage (SE at the targets, no flight),
+    whose winner seeds the FM-scored search"""
     workers: int
     """parallel training jobs"""
     maddpg: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
@@ -67,17 +70,18 @@ PRESETS: dict[str, ReproducePreset] = {
         name="smoke", episodes=2, episode_length=8, realizations=16, eval_realizations=32, seeds=(0,),
         eval_episodes=1, antennas=(6,), scales=((2, 4), (4, 10)), flight_preset="smoke",
         lere_iterations=1, lere_candidates=2, eureka_iterations=1, eureka_candidates=2, evolution_episodes=2,
-        oracle_layouts=1, oracle_generations=1, workers=2),
+        oracle_layouts=1, oracle_generations=1, oracle_static_generations=2, workers=2),
     "quick": ReproducePreset(
         name="quick", episodes=20, episode_length=40, realizations=64, eval_realizations=200, seeds=(0, 1),
         eval_episodes=4, antennas=(4, 6, 8), scales=((3, 8), (4, 10), (6, 16)), flight_preset="quick",
         lere_iterations=3, lere_candidates=3, eureka_iterations=2, eureka_candidates=4, evolution_episodes=4,
-        oracle_layouts=2, oracle_generations=4, workers=2),
+        oracle_layouts=2, oracle_generations=4, oracle_static_generations=30, workers=2),
     "paper": ReproducePreset(
         name="paper", episodes=1500, episode_length=100, realizations=200, eval_realizations=1000,
         seeds=(0, 1, 2), eval_episodes=20, antennas=(2, 4, 6, 8, 10), scales=((3, 8), (4, 10), (5, 12), (6, 16)),
         flight_preset="paper", lere_iterations=3, lere_candidates=3, eureka_iterations=5, eureka_candidates=16,
-        evolution_episodes=1500, oracle_layouts=5, oracle_generations=40, workers=2, maddpg=_PAPER_LEARNER),
+        evolution_episodes=1500, oracle_layouts=5, oracle_generations=40, oracle_static_generations=200, workers=2,
+        maddpg=_PAPER_LEARNER),
 }
 
 
