@@ -3,6 +3,7 @@ resume after a kill at any point, bad input, evaluation on fixed seeds, and the 
 
 import dataclasses
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -300,3 +301,15 @@ def test_cli_bad_input(tmp_path, capsys):
     assert "not a LERE run" in capsys.readouterr().err
     assert main(["evaluate", "--policy", "nope", "--out", str(tmp_path / "d")]) == 2
     assert "unknown policy" in capsys.readouterr().err
+
+
+def test_a_run_stored_before_the_altitude_search_loads_with_its_fixed_altitude(tmp_path, reference_run):
+    # A field added later must not take its new default when an older run is loaded: the run would
+    # silently act with another prior than the one it was trained with.
+    old = tmp_path / "old"
+    shutil.copytree(reference_run.run_dir, old)
+    text = (old / "config.toml").read_text()
+    assert "prior_altitudes = 7" in text
+    (old / "config.toml").write_text(text.replace("prior_altitudes = 7\n", ""))
+    assert load_run(old)[0].maddpg.prior_altitudes == 1
+    assert load_run(reference_run.run_dir)[0].maddpg.prior_altitudes == 7

@@ -13,6 +13,7 @@ import logging
 import math
 import random
 import shutil
+import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from lere.config import LereConfig, load_config
 from lere.io import atomic_write, atomic_write_json, atomic_write_text
 from lere.marl.learner import Learner
 from lere.marl.replay import ReplayBuffer
@@ -29,7 +31,7 @@ log = logging.getLogger("lere.marl")
 CHECKPOINT_FORMAT = "lere-maddpg-checkpoint-v1"
 RUN_FORMAT = "lere-train-run-v1"
 
-__all__ = ["CHECKPOINT_FORMAT", "RUN_FORMAT", "prepare_run_dir", "mark_run", "read_run_json", "load_checkpoint",
+__all__ = ["CHECKPOINT_FORMAT", "RUN_FORMAT", "load_run_config", "prepare_run_dir", "mark_run", "read_run_json", "load_checkpoint",
            "config_diff", "write_metrics", "tensorboard_writer", "checkpoint_state", "save_checkpoint",
            "restore_checkpoint", "stored_reward"]
 
@@ -69,6 +71,21 @@ def read_run_json(run_dir: Path) -> dict[str, Any]:
     if meta.get("format") != RUN_FORMAT:
         raise ValueError(f"{path}: not a LERE training run (format {meta.get('format')!r}, expected {RUN_FORMAT!r})")
     return meta
+
+
+def load_run_config(run_dir: Path) -> LereConfig:
+    """A run's stored ``config.toml``, with the learner fields that run had, not today's defaults.
+
+    Fields added to MaddpgConfig after a run was stored would otherwise take their new defaults and
+    silently change the stored policy: a run without ``prior_altitudes`` flew its K-means prior at the
+    fixed ``prior_altitude`` (``prior_altitudes = 1``; the altitude search became the default later)."""
+    path = run_dir / "config.toml"
+    config = load_config(path)
+    with open(path, "rb") as fh:
+        stored = tomllib.load(fh).get("maddpg", {})
+    if "prior_altitudes" not in stored:
+        config = dataclasses.replace(config, maddpg=dataclasses.replace(config.maddpg, prior_altitudes=1))
+    return config
 
 
 def load_checkpoint(path: Path) -> dict[str, Any]:

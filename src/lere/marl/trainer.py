@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from lere.config import LereConfig, load_config, save_config
+from lere.config import LereConfig, save_config
 from lere.env import UavCellFreeEnv
 from lere.env.uav_env import MOTIONS
 from lere.io import atomic_write_json, atomic_write_text
@@ -40,9 +40,9 @@ from lere.marl.presets import TRAIN_PRESETS, apply_preset
 from lere.marl.replay import ReplayBuffer
 from lere.marl.rollout import (Transition, buffer_rng, episode_seed, periodic_test_seeds, run_episode,
                                seed_everything)
-from lere.marl.rundir import (CHECKPOINT_FORMAT, RUN_FORMAT, checkpoint_state, config_diff, load_checkpoint, mark_run,
-                              prepare_run_dir, read_run_json, restore_checkpoint, save_checkpoint, stored_reward,
-                              tensorboard_writer, write_metrics)
+from lere.marl.rundir import (CHECKPOINT_FORMAT, RUN_FORMAT, checkpoint_state, config_diff, load_checkpoint,
+                              load_run_config, mark_run, prepare_run_dir, read_run_json, restore_checkpoint,
+                              save_checkpoint, stored_reward, tensorboard_writer, write_metrics)
 
 __all__ = ["TrainResult", "train", "load_run", "TRAIN_PRESETS", "apply_preset", "resolve_reward",
            "CHECKPOINT_FORMAT", "RUN_FORMAT"]
@@ -135,7 +135,7 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
     if resume:
         assert run_dir is not None
         meta = read_run_json(run_dir)
-        stored = load_config(run_dir / "config.toml")
+        stored = load_run_config(run_dir)
         if config is not None and config != stored:
             raise ValueError(f"config differs from the run's stored config: {'; '.join(config_diff(stored, config))}")
         config = stored
@@ -296,7 +296,7 @@ def load_run(run_dir: str | Path, device: str = "cpu") -> tuple[LereConfig, Lear
     """The stored config, the trained learner (from ``checkpoint.pt``) and ``run.json`` of a run."""
     run_dir = Path(run_dir)
     meta = read_run_json(run_dir)
-    config = load_config(run_dir / "config.toml")
+    config = load_run_config(run_dir)
     ckpt = load_checkpoint(run_dir / "checkpoint.pt")
     dims = ckpt["agent"].get("dims", {})
     sc = config.scenario
