@@ -8,6 +8,7 @@ R -> a(phi) a(phi)^H as the ASD -> 0 (same orientation as the LoS term).
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from scipy.special import jv
@@ -29,13 +30,23 @@ def local_scattering(azimuth: np.ndarray, n_antennas: int, spacing: float, asd: 
     exp(-n^2 asd^2 / 2); the series is truncated where J_n(z) is below 1e-17 (Airy-regime bound).
     The Toeplitz matrix is then R[l, n] = c_{l-n}, c_{-m} = conj(c_m).
     """
-    phi = np.asarray(azimuth, dtype=float)
+    orders, weights_t, lag = _series(int(n_antennas), float(spacing), float(asd))
+    phases = np.exp(1j * np.asarray(azimuth, dtype=float)[..., None] * orders)  # (..., n)
+    first_col = phases @ weights_t  # (..., N): c_m
+    return np.where(lag >= 0, first_col[..., np.abs(lag)], np.conj(first_col[..., np.abs(lag)]))
+
+
+@lru_cache(maxsize=16)
+def _series(n_antennas: int, spacing: float, asd: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Orders n, the weights J_n(z_m) E[e^{j n delta}] as (n, N) and the lags l - n: fixed per array and ASD,
+    while the Bessel evaluations cost more than the rest of a slot's correlation matrices."""
     z = 2.0 * np.pi * spacing * np.arange(n_antennas)
     zmax = float(z[-1])
     n_max = int(math.ceil(zmax + 16.0 * (zmax / 2.0) ** (1.0 / 3.0) + 30.0))
     orders = np.arange(-n_max, n_max + 1)
     weights = jv(orders[None, :], z[:, None]) * np.exp(-0.5 * (orders * asd) ** 2)[None, :]  # (N, n)
-    phases = np.exp(1j * phi[..., None] * orders)  # (..., n)
-    first_col = phases @ weights.T  # (..., N): c_m
     lag = np.arange(n_antennas)[:, None] - np.arange(n_antennas)[None, :]
-    return np.where(lag >= 0, first_col[..., np.abs(lag)], np.conj(first_col[..., np.abs(lag)]))
+    out = (orders, weights.T, lag)
+    for a in out:
+        a.setflags(write=False)
+    return out

@@ -20,7 +20,7 @@ import numpy as np
 from lere.config import RadioParams
 from lere.radio.correlation import local_scattering, steering_vector
 from lere.radio.estimation import estimator_matrices, los_mean
-from lere.radio.kernels import KERNEL_PRECODERS, accumulate_moments
+from lere.radio.kernels import KERNEL_PRECODERS, accumulate_moments, finish_moments
 from lere.radio.geometry import geometry, large_scale_fading, los_probability, rician_factor
 from lere.radio.pilots import assign_pilots
 from lere.radio.precoding import get_precoder
@@ -195,13 +195,6 @@ def _hermitian_sqrt(mat: np.ndarray) -> np.ndarray:
     return (vec * np.sqrt(np.clip(lam, 0.0, None))[..., None, :]) @ np.conj(np.swapaxes(vec, -1, -2))
 
 
-def _hermitian_complete(upper: np.ndarray, lower: bool = False) -> np.ndarray:
-    """Fill the other triangle of the last two axes by Hermitian symmetry."""
-    n = upper.shape[-1]
-    strict = np.tril(np.ones((n, n), bool), -1) if not lower else np.triu(np.ones((n, n), bool), 1)
-    return np.where(strict, np.conj(np.swapaxes(upper, -1, -2)), upper)
-
-
 def _draws(rng: np.random.Generator | list[np.random.Generator], shape: tuple[int, ...]) -> np.ndarray:
     """White normals (A, tau_p, N, 2, count): from the one ``rng``, or from geometry b's own generator
     for its block of A / B APs, exactly what a lone call with that generator draws for the same chunk."""
@@ -214,7 +207,7 @@ def _draws(rng: np.random.Generator | list[np.random.Generator], shape: tuple[in
 def _second_order(rng: np.random.Generator | list[np.random.Generator], gbar: np.ndarray, rtilde: np.ndarray,
                   pilot: np.ndarray, params: RadioParams, realizations: int, precoder: str
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Error covariance, E||v||^2 (A,K), E{v_l^H g_k} (A,K,K) and E|v_l^H g_k|^2 (A,K,K).
+    """Error covariance, E||v||^2 (A,K) and the normalised gain and gain_var (A,K,K) of ``ChannelStats``.
 
     g_k = ghat_k + e_k with the error e_k ~ CN(0, C_k) independent of every estimate (orthogonality
     of the MMSE estimator, jointly Gaussian), hence of every precoder. So E{v_l^H e_k} = 0 and
@@ -246,11 +239,7 @@ def _second_order(rng: np.random.Generator | list[np.random.Generator], gbar: np
         w = _draws(rng, (n_ap, tau, n, 2, count))  # real, imaginary parts; realizations last
         accumulate_moments(w, gbar_c, mix, pilot_c, z_const, p, kind, mean, power, outer)
         done += count
-    mean, power, outer = _hermitian_complete(mean), _hermitian_complete(power), _hermitian_complete(outer, lower=True)
-    outer /= realizations
-    power = power / realizations + np.einsum("aknm,almn->alk", error_cov, outer).real
-    vnorm = np.trace(outer, axis1=-2, axis2=-1).real
-    return error_cov, vnorm, mean / realizations, power
+    return (error_cov, *finish_moments(mean, power, outer, error_cov, realizations))
 
 
 def _readonly(**arrays: np.ndarray) -> dict[str, np.ndarray]:
@@ -277,12 +266,8 @@ def _statistics(uav: np.ndarray, ue: np.ndarray, params: RadioParams, realizatio
     r_nlos = local_scattering(azim.reshape(flat), n, params.antenna_spacing, np.radians(params.asd_deg))
     rtilde = (beta / (1.0 + kappa)).reshape(flat)[..., None, None] * r_nlos  # Eq. (nlos)
     pilot_ap = np.repeat(pilot, n_uav, axis=0)
-    error_cov, vnorm, mean, power = _second_order(rng, gbar, rtilde, pilot_ap, params, realizations, precoder)
-    # Normalise by E||v_ml||^2 so that amplitudes sqrt(p_ml) enter directly; an AP whose estimate of
-    # UE l underflows to zero (absurdly far) contributes nothing instead of NaN.
-    safe = np.where(vnorm > 0.0, vnorm, 1.0)
-    gain = np.where((vnorm > 0.0)[..., None], mean / np.sqrt(safe)[..., None], 0.0)
-    gain_var = np.where((vnorm > 0.0)[..., None], np.maximum(power - np.abs(mean) ** 2, 0.0) / safe[..., None], 0.0)
+    # gain, gain_var normalised by E||v_ml||^2 so that amplitudes sqrt(p_ml) enter directly
+    error_cov, vnorm, gain, gain_var = _second_order(rng, gbar, rtilde, pilot_ap, params, realizations, precoder)
     out = []
     for b in range(n_geo):
         s = slice(b * n_uav, (b + 1) * n_uav)

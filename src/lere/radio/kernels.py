@@ -13,6 +13,10 @@ pilot straight to its estimate. Both precoders have the form v_l = W ghat_l with
 W = p Z^{-1}), so x = ghat^H W ghat is Hermitian and only its upper triangle is computed. Fusing
 the steps keeps every per-realization matrix in cache and avoids numpy's per-matrix overhead on
 tiny solves; running the inner loops over a block of realizations makes them SIMD lanes.
+
+Every lane loop runs over 1-D rows of a few scratch arrays, re and im parts side by side in one array,
+and sums two or three terms a pass: LLVM vectorises a loop only when a handful of run-time overlap
+checks between the arrays it touches suffice, and each pass loads and stores its accumulator once.
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["KERNEL_PRECODERS", "accumulate_moments"]
+__all__ = ["KERNEL_PRECODERS", "accumulate_moments", "finish_moments"]
 
 KERNEL_PRECODERS = {"mr": 0, "lmmse": 1}
 """precoder name -> kernel branch"""
@@ -30,7 +34,7 @@ _BLOCK = 64
 """realizations processed side by side: every inner loop runs over this many SIMD lanes"""
 
 
-@numba.njit(cache=True, fastmath={"reassoc", "contract", "nsz"})
+@numba.njit(cache=True, error_model="numpy", fastmath={"reassoc", "contract", "nsz"})
 def accumulate_moments(w: np.ndarray, gbar: np.ndarray, mix: np.ndarray, pilot: np.ndarray,
                        z_const: np.ndarray, ul_power: float, kind: int, mean: np.ndarray, power: np.ndarray,
                        outer: np.ndarray) -> None:
@@ -39,115 +43,188 @@ def accumulate_moments(w: np.ndarray, gbar: np.ndarray, mix: np.ndarray, pilot: 
     ``w`` (A, tau_p, N, 2, r) holds the real and imaginary parts of the draws, realizations last.
     Realizations are processed in blocks of ``_BLOCK`` lanes with real arithmetic (SIMD-friendly
     structure of arrays); the per-lane Cholesky solve is the textbook one. Only the upper triangles
-    (l <= k of mean/power, j <= i of outer) are accumulated; the caller completes them.
+    (l <= k of mean/power, j <= i of outer) are accumulated; ``finish_moments`` completes them.
     """
     n_ap, _, n, _, count = w.shape
     n_ue = gbar.shape[1]
     nb = _BLOCK
-    gr = np.empty((n, n_ue, nb))
-    gi = np.empty((n, n_ue, nb))
-    vr = np.empty((n, n_ue, nb))
-    vi = np.empty((n, n_ue, nb))
-    zr = np.empty((n, n, nb))
-    zi = np.empty((n, n, nb))
+    n_pad = -(-n // 3) * 3  # x_lk sums three antennas per pass over the lanes; zero rows pad n
+    g = np.zeros((n_pad, n_ue, 2, nb))
+    v = np.zeros((n_pad, n_ue, 2, nb))
+    z = np.empty((n, n, 2, nb))
     inv_d = np.empty((n, nb))
-    xr = np.empty(nb)
-    xi = np.empty(nb)
+    x = np.empty((2, nb))
     for a in range(n_ap):
         for start in range(0, count, nb):
             m = min(nb, count - start)
-            for k in range(n_ue):  # Eq. (mmse_estimator): ghat = gbar + mix w_{pilot}
+            stop = start + m
+            for k in range(n_ue):  # Eq. (mmse_estimator): ghat = gbar + mix w_{pilot}, three antennas a pass
                 t = pilot[a, k]
                 for i in range(n):
                     g0 = gbar[a, k, i]
+                    g_r, g_i = g[i, k, 0], g[i, k, 1]
                     for b in range(m):
-                        gr[i, k, b] = g0.real
-                        gi[i, k, b] = g0.imag
-                    for j in range(n):
-                        cr, ci = mix[a, k, i, j].real, mix[a, k, i, j].imag
+                        g_r[b] = g0.real
+                        g_i[b] = g0.imag
+                    for j in range(0, n - 2, 3):
+                        c0, c1, c2 = mix[a, k, i, j], mix[a, k, i, j + 1], mix[a, k, i, j + 2]
+                        w0r, w0i = w[a, t, j, 0, start:stop], w[a, t, j, 1, start:stop]
+                        w1r, w1i = w[a, t, j + 1, 0, start:stop], w[a, t, j + 1, 1, start:stop]
+                        w2r, w2i = w[a, t, j + 2, 0, start:stop], w[a, t, j + 2, 1, start:stop]
                         for b in range(m):
-                            wr, wi = w[a, t, j, 0, start + b], w[a, t, j, 1, start + b]
-                            gr[i, k, b] += cr * wr - ci * wi
-                            gi[i, k, b] += cr * wi + ci * wr
+                            g_r[b] += (c0.real * w0r[b] - c0.imag * w0i[b] + c1.real * w1r[b] - c1.imag * w1i[b]
+                                       + c2.real * w2r[b] - c2.imag * w2i[b])
+                            g_i[b] += (c0.real * w0i[b] + c0.imag * w0r[b] + c1.real * w1i[b] + c1.imag * w1r[b]
+                                       + c2.real * w2i[b] + c2.imag * w2r[b])
+                    for j in range(n - n % 3, n):
+                        c0 = mix[a, k, i, j]
+                        w0r, w0i = w[a, t, j, 0, start:stop], w[a, t, j, 1, start:stop]
+                        for b in range(m):
+                            g_r[b] += c0.real * w0r[b] - c0.imag * w0i[b]
+                            g_i[b] += c0.real * w0i[b] + c0.imag * w0r[b]
             if kind == 1:
                 # Eq. (lmmse): Z = p ghat ghat^H + z_const (lower triangle), Z = L L^H in place,
                 # v = p Z^{-1} ghat by forward and back substitution
                 for i in range(n):
                     for j in range(i + 1):
+                        z_r, z_i = z[i, j, 0], z[i, j, 1]
+                        c0 = z_const[a, i, j]
                         for b in range(m):
-                            zr[i, j, b] = z_const[a, i, j].real
-                            zi[i, j, b] = z_const[a, i, j].imag
-                        for k in range(n_ue):
+                            z_r[b] = c0.real
+                            z_i[b] = c0.imag
+                        for k in range(0, n_ue - 1, 2):  # two UEs a pass over the lanes
+                            ar, ai, br, bi = g[i, k, 0], g[i, k, 1], g[j, k, 0], g[j, k, 1]
+                            cr, ci, dr, di = g[i, k + 1, 0], g[i, k + 1, 1], g[j, k + 1, 0], g[j, k + 1, 1]
                             for b in range(m):
-                                zr[i, j, b] += ul_power * (gr[i, k, b] * gr[j, k, b] + gi[i, k, b] * gi[j, k, b])
-                                zi[i, j, b] += ul_power * (gi[i, k, b] * gr[j, k, b] - gr[i, k, b] * gi[j, k, b])
+                                z_r[b] += ul_power * (ar[b] * br[b] + ai[b] * bi[b] + cr[b] * dr[b] + ci[b] * di[b])
+                                z_i[b] += ul_power * (ai[b] * br[b] - ar[b] * bi[b] + ci[b] * dr[b] - cr[b] * di[b])
+                        if n_ue % 2 == 1:
+                            ar, ai, br, bi = g[i, n_ue - 1, 0], g[i, n_ue - 1, 1], g[j, n_ue - 1, 0], g[j, n_ue - 1, 1]
+                            for b in range(m):
+                                z_r[b] += ul_power * (ar[b] * br[b] + ai[b] * bi[b])
+                                z_i[b] += ul_power * (ai[b] * br[b] - ar[b] * bi[b])
                 for j in range(n):
+                    d_r = z[j, j, 0]
                     for s in range(j):
+                        ar, ai = z[j, s, 0], z[j, s, 1]
                         for b in range(m):
-                            zr[j, j, b] -= zr[j, s, b] * zr[j, s, b] + zi[j, s, b] * zi[j, s, b]
+                            d_r[b] -= ar[b] * ar[b] + ai[b] * ai[b]
+                    inv = inv_d[j]
                     for b in range(m):
-                        d = np.sqrt(zr[j, j, b])
-                        zr[j, j, b] = d
-                        inv_d[j, b] = 1.0 / d
+                        d = np.sqrt(d_r[b])
+                        d_r[b] = d
+                        inv[b] = 1.0 / d
                     for i in range(j + 1, n):
+                        z_r, z_i = z[i, j, 0], z[i, j, 1]
                         for s in range(j):  # Z_ij -= L_is conj(L_js)
+                            ar, ai, br, bi = z[i, s, 0], z[i, s, 1], z[j, s, 0], z[j, s, 1]
                             for b in range(m):
-                                zr[i, j, b] -= zr[i, s, b] * zr[j, s, b] + zi[i, s, b] * zi[j, s, b]
-                                zi[i, j, b] -= zi[i, s, b] * zr[j, s, b] - zr[i, s, b] * zi[j, s, b]
+                                z_r[b] -= ar[b] * br[b] + ai[b] * bi[b]
+                                z_i[b] -= ai[b] * br[b] - ar[b] * bi[b]
                         for b in range(m):
-                            zr[i, j, b] *= inv_d[j, b]
-                            zi[i, j, b] *= inv_d[j, b]
+                            z_r[b] *= inv[b]
+                            z_i[b] *= inv[b]
                 for k in range(n_ue):
-                    for i in range(n):  # L u = ghat
+                    for i in range(n):  # L u = p ghat
+                        v_r, v_i, g_r, g_i = v[i, k, 0], v[i, k, 1], g[i, k, 0], g[i, k, 1]
                         for b in range(m):
-                            vr[i, k, b] = gr[i, k, b]
-                            vi[i, k, b] = gi[i, k, b]
+                            v_r[b] = ul_power * g_r[b]
+                            v_i[b] = ul_power * g_i[b]
                         for s in range(i):
+                            lr, li, ur, ui = z[i, s, 0], z[i, s, 1], v[s, k, 0], v[s, k, 1]
                             for b in range(m):
-                                vr[i, k, b] -= zr[i, s, b] * vr[s, k, b] - zi[i, s, b] * vi[s, k, b]
-                                vi[i, k, b] -= zr[i, s, b] * vi[s, k, b] + zi[i, s, b] * vr[s, k, b]
+                                v_r[b] -= lr[b] * ur[b] - li[b] * ui[b]
+                                v_i[b] -= lr[b] * ui[b] + li[b] * ur[b]
+                        inv = inv_d[i]
                         for b in range(m):
-                            vr[i, k, b] *= inv_d[i, b]
-                            vi[i, k, b] *= inv_d[i, b]
-                    for i in range(n - 1, -1, -1):  # L^H x = u, then v = p x
+                            v_r[b] *= inv[b]
+                            v_i[b] *= inv[b]
+                    for i in range(n - 1, -1, -1):  # L^H v = u
+                        v_r, v_i = v[i, k, 0], v[i, k, 1]
                         for s in range(i + 1, n):  # u_i -= conj(L_si) x_s
+                            lr, li, ur, ui = z[s, i, 0], z[s, i, 1], v[s, k, 0], v[s, k, 1]
                             for b in range(m):
-                                vr[i, k, b] -= zr[s, i, b] * vr[s, k, b] + zi[s, i, b] * vi[s, k, b]
-                                vi[i, k, b] -= zr[s, i, b] * vi[s, k, b] - zi[s, i, b] * vr[s, k, b]
+                                v_r[b] -= lr[b] * ur[b] + li[b] * ui[b]
+                                v_i[b] -= lr[b] * ui[b] - li[b] * ur[b]
+                        inv = inv_d[i]
                         for b in range(m):
-                            vr[i, k, b] *= inv_d[i, b]
-                            vi[i, k, b] *= inv_d[i, b]
-                for i in range(n):
-                    for k in range(n_ue):
-                        for b in range(m):
-                            vr[i, k, b] *= ul_power
-                            vi[i, k, b] *= ul_power
+                            v_r[b] *= inv[b]
+                            v_i[b] *= inv[b]
             else:  # maximum ratio: v = ghat
-                vr[:, :, :m] = gr[:, :, :m]
-                vi[:, :, :m] = gi[:, :, :m]
+                v[:, :, :, :m] = g[:, :, :, :m]
             for l in range(n_ue):
                 for k in range(l, n_ue):  # x_lk = v_l^H ghat_k per lane
-                    for b in range(m):
-                        xr[b] = 0.0
-                        xi[b] = 0.0
-                    for i in range(n):
-                        for b in range(m):
-                            xr[b] += vr[i, l, b] * gr[i, k, b] + vi[i, l, b] * gi[i, k, b]
-                            xi[b] += vr[i, l, b] * gi[i, k, b] - vi[i, l, b] * gr[i, k, b]
+                    for i in range(0, n_pad, 3):
+                        a0r, a0i, b0r, b0i = v[i, l, 0], v[i, l, 1], g[i, k, 0], g[i, k, 1]
+                        a1r, a1i, b1r, b1i = v[i + 1, l, 0], v[i + 1, l, 1], g[i + 1, k, 0], g[i + 1, k, 1]
+                        a2r, a2i, b2r, b2i = v[i + 2, l, 0], v[i + 2, l, 1], g[i + 2, k, 0], g[i + 2, k, 1]
+                        if i == 0:
+                            for b in range(m):
+                                x[0, b] = a0r[b] * b0r[b] + a0i[b] * b0i[b] + a1r[b] * b1r[b] + a1i[b] * b1i[b] \
+                                    + a2r[b] * b2r[b] + a2i[b] * b2i[b]
+                                x[1, b] = a0r[b] * b0i[b] - a0i[b] * b0r[b] + a1r[b] * b1i[b] - a1i[b] * b1r[b] \
+                                    + a2r[b] * b2i[b] - a2i[b] * b2r[b]
+                        else:
+                            for b in range(m):
+                                x[0, b] += a0r[b] * b0r[b] + a0i[b] * b0i[b] + a1r[b] * b1r[b] + a1i[b] * b1i[b] \
+                                    + a2r[b] * b2r[b] + a2i[b] * b2i[b]
+                                x[1, b] += a0r[b] * b0i[b] - a0i[b] * b0r[b] + a1r[b] * b1i[b] - a1i[b] * b1r[b] \
+                                    + a2r[b] * b2i[b] - a2i[b] * b2r[b]
                     sr = 0.0
                     si = 0.0
                     sp = 0.0
                     for b in range(m):
-                        sr += xr[b]
-                        si += xi[b]
-                        sp += xr[b] * xr[b] + xi[b] * xi[b]
+                        sr += x[0, b]
+                        si += x[1, b]
+                        sp += x[0, b] * x[0, b] + x[1, b] * x[1, b]
                     mean[a, l, k] += complex(sr, si)
                     power[a, l, k] += sp
                 for i in range(n):
                     for j in range(i + 1):  # v_i conj(v_j)
+                        ar, ai, br, bi = v[i, l, 0], v[i, l, 1], v[j, l, 0], v[j, l, 1]
                         sr = 0.0
                         si = 0.0
                         for b in range(m):
-                            sr += vr[i, l, b] * vr[j, l, b] + vi[i, l, b] * vi[j, l, b]
-                            si += vi[i, l, b] * vr[j, l, b] - vr[i, l, b] * vi[j, l, b]
+                            sr += ar[b] * br[b] + ai[b] * bi[b]
+                            si += ai[b] * br[b] - ar[b] * bi[b]
                         outer[a, l, i, j] += complex(sr, si)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def finish_moments(mean: np.ndarray, power: np.ndarray, outer: np.ndarray, error_cov: np.ndarray,
+                   realizations: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """E||v_l||^2 (A,K), gain and gain_var (A,K,K) of ``ChannelStats`` from the sums of ``accumulate_moments``.
+
+    Completes the triangles by Hermitian symmetry and adds the integrated-out estimation error,
+    E|v_l^H g_k|^2 = E|v_l^H ghat_k|^2 + tr(C_k E{v_l v_l^H}); an AP whose precoder for UE l
+    underflows to zero (absurdly far) contributes nothing instead of NaN.
+    """
+    n_ap, n_ue, n, _ = outer.shape
+    scale = 1.0 / realizations
+    cov = np.empty((n, n), dtype=np.complex128)
+    vnorm = np.zeros((n_ap, n_ue))
+    gain = np.zeros((n_ap, n_ue, n_ue), dtype=np.complex128)
+    gain_var = np.zeros((n_ap, n_ue, n_ue))
+    for a in range(n_ap):
+        for l in range(n_ue):
+            for i in range(n):
+                for j in range(i):
+                    cov[i, j] = outer[a, l, i, j] * scale
+                    cov[j, i] = np.conj(cov[i, j])
+                cov[i, i] = outer[a, l, i, i] * scale
+                vnorm[a, l] += cov[i, i].real
+            if vnorm[a, l] <= 0.0:
+                continue
+            root = np.sqrt(vnorm[a, l])
+            for k in range(n_ue):
+                if k >= l:
+                    m_lk, p_lk = mean[a, l, k] * scale, power[a, l, k] * scale
+                else:
+                    m_lk, p_lk = np.conj(mean[a, k, l]) * scale, power[a, k, l] * scale
+                err = 0.0  # tr(C_k E{v_l v_l^H})
+                for i in range(n):
+                    for j in range(n):
+                        err += (error_cov[a, k, i, j] * cov[j, i]).real
+                gain[a, l, k] = m_lk / root
+                gain_var[a, l, k] = max(p_lk + err - (m_lk.real ** 2 + m_lk.imag ** 2), 0.0) / vnorm[a, l]
+    return vnorm, gain, gain_var
