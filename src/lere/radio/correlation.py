@@ -27,26 +27,31 @@ def local_scattering(azimuth: np.ndarray, n_antennas: int, spacing: float, asd: 
 
     The first column c_m = E[exp(j z_m sin(phi + delta))], z_m = 2 pi spacing m, is evaluated exactly
     with the Jacobi-Anger expansion exp(j z sin x) = sum_n J_n(z) e^{j n x} and E[e^{j n delta}] =
-    exp(-n^2 asd^2 / 2); the series is truncated where J_n(z) is below 1e-17 (Airy-regime bound).
-    The Toeplitz matrix is then R[l, n] = c_{l-n}, c_{-m} = conj(c_m).
+    exp(-n^2 asd^2 / 2); as J_{-n} = (-1)^n J_n, the orders +-n pair into 2 cos(n phi) (n even) and
+    2j sin(n phi) (n odd). The series stops where every weight J_n(z_m) e^{-n^2 asd^2 / 2} is below
+    1e-17 (at the latest at the Airy-regime bound on J_n). The Toeplitz matrix is then R[l, n] = c_{l-n},
+    c_{-m} = conj(c_m).
     """
-    orders, weights_t, lag = _series(int(n_antennas), float(spacing), float(asd))
-    phases = np.exp(1j * np.asarray(azimuth, dtype=float)[..., None] * orders)  # (..., n)
-    first_col = phases @ weights_t  # (..., N): c_m
+    even, w_even, odd, w_odd, lag = _series(int(n_antennas), float(spacing), float(asd))
+    phi = np.asarray(azimuth, dtype=float)[..., None]
+    first_col = np.cos(phi * even) @ w_even + 1j * (np.sin(phi * odd) @ w_odd)  # (..., N): c_m
     return np.where(lag >= 0, first_col[..., np.abs(lag)], np.conj(first_col[..., np.abs(lag)]))
 
 
 @lru_cache(maxsize=16)
-def _series(n_antennas: int, spacing: float, asd: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Orders n, the weights J_n(z_m) E[e^{j n delta}] as (n, N) and the lags l - n: fixed per array and ASD,
+def _series(n_antennas: int, spacing: float, asd: float) -> tuple[np.ndarray, ...]:
+    """Even and odd orders n >= 0 with their weights (n, N) and the lags l - n: fixed per array and ASD,
     while the Bessel evaluations cost more than the rest of a slot's correlation matrices."""
     z = 2.0 * np.pi * spacing * np.arange(n_antennas)
     zmax = float(z[-1])
     n_max = int(math.ceil(zmax + 16.0 * (zmax / 2.0) ** (1.0 / 3.0) + 30.0))
-    orders = np.arange(-n_max, n_max + 1)
-    weights = jv(orders[None, :], z[:, None]) * np.exp(-0.5 * (orders * asd) ** 2)[None, :]  # (N, n)
+    orders = np.arange(n_max + 1)
+    weights = jv(orders[:, None], z[None, :]) * np.exp(-0.5 * (orders * asd) ** 2)[:, None]  # (n, N)
+    weights[1:] *= 2.0
+    keep = orders <= np.flatnonzero(np.abs(weights).max(axis=1) >= 1e-17).max()
+    even, odd = keep & (orders % 2 == 0), keep & (orders % 2 == 1)
     lag = np.arange(n_antennas)[:, None] - np.arange(n_antennas)[None, :]
-    out = (orders, weights.T, lag)
+    out = (orders[even].astype(float), weights[even], orders[odd].astype(float), weights[odd], lag)
     for a in out:
         a.setflags(write=False)
     return out

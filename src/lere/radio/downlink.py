@@ -19,8 +19,9 @@ import numpy as np
 
 from lere.config import RadioParams
 from lere.radio.correlation import local_scattering, steering_vector
-from lere.radio.estimation import estimator_matrices, los_mean
-from lere.radio.kernels import KERNEL_PRECODERS, accumulate_moments, finish_moments
+from lere.radio.estimation import los_mean
+from lere.radio.kernels import (KERNEL_PRECODERS, accumulate_moments, estimation_terms, finish_moments,
+                                pilot_covariances)
 from lere.radio.geometry import geometry, large_scale_fading, los_probability, rician_factor
 from lere.radio.pilots import assign_pilots
 from lere.radio.precoding import get_precoder
@@ -189,12 +190,6 @@ def _check_rho(stats: ChannelStats, rho: object) -> np.ndarray:
 # ----------------------------------------------------------------------------------------------
 # statistics
 # ----------------------------------------------------------------------------------------------
-def _hermitian_sqrt(mat: np.ndarray) -> np.ndarray:
-    """Hermitian PSD square root; clips round-off negative eigenvalues (R_NLoS can be near-singular)."""
-    lam, vec = np.linalg.eigh(mat)
-    return (vec * np.sqrt(np.clip(lam, 0.0, None))[..., None, :]) @ np.conj(np.swapaxes(vec, -1, -2))
-
-
 def _draws(rng: np.random.Generator | list[np.random.Generator], shape: tuple[int, ...]) -> np.ndarray:
     """White normals (A, tau_p, N, 2, count): from the one ``rng``, or from geometry b's own generator
     for its block of A / B APs, exactly what a lone call with that generator draws for the same chunk."""
@@ -218,18 +213,16 @@ def _second_order(rng: np.random.Generator | list[np.random.Generator], gbar: np
     kind = KERNEL_PRECODERS[precoder]
     n_ap, n_ue, n = gbar.shape
     tau, p, sigma2 = params.n_pilots, params.ul_power, params.noise_power
-    psi, estimator, error_cov = estimator_matrices(rtilde, pilot, tau, p, sigma2)
-    psi_sqrt = _hermitian_sqrt(tau * psi)
-    z_const = p * error_cov.sum(axis=1) + sigma2 * np.eye(n)  # deterministic part of Eq. (lmmse)
+    pilot_c = np.ascontiguousarray(pilot, dtype=np.int64)
+    rtilde_c = np.ascontiguousarray(rtilde)
+    # (tau_p Psi_t)^{+-1/2} from one eigendecomposition (R_NLoS can be near-singular, Psi_t >= sigma^2 I is not)
+    lam, vec = np.linalg.eigh(pilot_covariances(rtilde_c, pilot_c, tau, p, sigma2))
+    mix, error_cov, z_const = estimation_terms(rtilde_c, pilot_c, lam, vec, tau, p, sigma2)
     # Per-geometry generators keep a lone call's chunks (A / B APs), so every geometry draws the same numbers
     # in the same order as alone; the kernel treats each AP on its own, so its sums are the lone call's too.
     per_chunk = n_ap if isinstance(rng, np.random.Generator) else n_ap // len(rng)
     chunk = max(1, min(realizations, _CHUNK_ELEMENTS // (per_chunk * tau * n)))
-    # mix[a, k] = sqrt(1/2) estimator[a, k] (tau_p Psi_{w_k})^{1/2}: white real normals -> estimate
-    pilot_c = np.ascontiguousarray(pilot, dtype=np.int64)
-    sqrt_k = np.take_along_axis(psi_sqrt, pilot_c[:, :, None, None], axis=1)
-    mix = np.ascontiguousarray(np.sqrt(0.5) * (estimator @ sqrt_k))
-    gbar_c, z_const = np.ascontiguousarray(gbar), np.ascontiguousarray(z_const)
+    gbar_c = np.ascontiguousarray(gbar)
     mean = np.zeros((n_ap, n_ue, n_ue), dtype=complex)
     power = np.zeros((n_ap, n_ue, n_ue))
     outer = np.zeros((n_ap, n_ue, n, n), dtype=complex)

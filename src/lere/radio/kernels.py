@@ -228,3 +228,69 @@ def finish_moments(mean: np.ndarray, power: np.ndarray, outer: np.ndarray, error
                 gain[a, l, k] = m_lk / root
                 gain_var[a, l, k] = max(p_lk + err - (m_lk.real ** 2 + m_lk.imag ** 2), 0.0) / vnorm[a, l]
     return vnorm, gain, gain_var
+
+
+@numba.njit(cache=True, error_model="numpy")
+def pilot_covariances(rtilde: np.ndarray, pilot: np.ndarray, n_pilots: int, ul_power: float,
+                      noise_power: float) -> np.ndarray:
+    """tau_p Psi_t (A, tau_p, N, N), Psi_t = sum_{k: w_k = t} tau_p p Rtilde_k + sigma^2 I (Eq. mmse_estimator)."""
+    n_ap, n_ue, n, _ = rtilde.shape
+    out = np.zeros((n_ap, n_pilots, n, n), dtype=np.complex128)
+    for a in range(n_ap):
+        for k in range(n_ue):
+            t = pilot[a, k]
+            for i in range(n):
+                for j in range(n):
+                    out[a, t, i, j] += (n_pilots * n_pilots * ul_power) * rtilde[a, k, i, j]
+        for t in range(n_pilots):
+            for i in range(n):
+                out[a, t, i, i] += n_pilots * noise_power
+    return out
+
+
+@numba.njit(cache=True, error_model="numpy")
+def estimation_terms(rtilde: np.ndarray, pilot: np.ndarray, lam: np.ndarray, vec: np.ndarray, n_pilots: int,
+                     ul_power: float, noise_power: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``mix`` of ``accumulate_moments``, the error covariances C_k (A,K,N,N) and z_const (A,N,N).
+
+    From the eigendecomposition tau_p Psi_t = V diag(lam) V^H (``pilot_covariances``), with
+    Q = (tau_p Psi_t)^{-1/2} = V diag(lam^{-1/2}) V^H and B_k = Rtilde_k Q (t = w_k):
+    mix_k = sqrt(1/2) sqrt(p) Rtilde_k Psi_t^{-1} (tau_p Psi_t)^{1/2} = sqrt(p/2) tau_p B_k and
+    C_k = Rtilde_k - tau_p p Rtilde_k Psi_t^{-1} Rtilde_k = Rtilde_k - tau_p^2 p B_k B_k^H (Hermitian by
+    construction); z_const = p sum_k C_k + sigma^2 I. Psi_t >= sigma^2 I, so lam > 0.
+    """
+    n_ap, n_ue, n, _ = rtilde.shape
+    q = np.empty((n_pilots, n, n), dtype=np.complex128)
+    bk = np.empty((n, n), dtype=np.complex128)
+    mix = np.empty((n_ap, n_ue, n, n), dtype=np.complex128)
+    error_cov = np.empty((n_ap, n_ue, n, n), dtype=np.complex128)
+    z_const = np.zeros((n_ap, n, n), dtype=np.complex128)
+    c_mix = n_pilots * np.sqrt(0.5 * ul_power)
+    c_err = n_pilots * n_pilots * ul_power
+    for a in range(n_ap):
+        for t in range(n_pilots):
+            for i in range(n):
+                for j in range(n):
+                    s = 0j
+                    for e in range(n):
+                        s += vec[a, t, i, e] * np.conj(vec[a, t, j, e]) / np.sqrt(lam[a, t, e])
+                    q[t, i, j] = s
+        for k in range(n_ue):
+            t = pilot[a, k]
+            for i in range(n):
+                for j in range(n):
+                    s = 0j
+                    for e in range(n):
+                        s += rtilde[a, k, i, e] * q[t, e, j]
+                    bk[i, j] = s
+                    mix[a, k, i, j] = c_mix * s
+            for i in range(n):
+                for j in range(n):
+                    s = 0j
+                    for e in range(n):
+                        s += bk[i, e] * np.conj(bk[j, e])
+                    error_cov[a, k, i, j] = rtilde[a, k, i, j] - c_err * s
+                    z_const[a, i, j] += ul_power * error_cov[a, k, i, j]
+        for i in range(n):
+            z_const[a, i, i] += noise_power
+    return mix, error_cov, z_const
