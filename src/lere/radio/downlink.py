@@ -20,8 +20,7 @@ import numpy as np
 from lere.config import RadioParams
 from lere.radio.correlation import local_scattering, steering_vector
 from lere.radio.estimation import los_mean
-from lere.radio.kernels import (KERNEL_PRECODERS, accumulate_moments, estimation_terms, finish_moments,
-                                pilot_covariances)
+from lere.radio.kernels import KERNEL_PRECODERS, accumulate_moments, estimation_terms, finish_moments
 from lere.radio.geometry import geometry, large_scale_fading, los_probability, rician_factor
 from lere.radio.pilots import assign_pilots
 from lere.radio.precoding import get_precoder
@@ -214,10 +213,7 @@ def _second_order(rng: np.random.Generator | list[np.random.Generator], gbar: np
     n_ap, n_ue, n = gbar.shape
     tau, p, sigma2 = params.n_pilots, params.ul_power, params.noise_power
     pilot_c = np.ascontiguousarray(pilot, dtype=np.int64)
-    rtilde_c = np.ascontiguousarray(rtilde)
-    # (tau_p Psi_t)^{+-1/2} from one eigendecomposition (R_NLoS can be near-singular, Psi_t >= sigma^2 I is not)
-    lam, vec = np.linalg.eigh(pilot_covariances(rtilde_c, pilot_c, tau, p, sigma2))
-    mix, error_cov, z_const = estimation_terms(rtilde_c, pilot_c, lam, vec, tau, p, sigma2)
+    mix, error_cov, z_const = estimation_terms(np.ascontiguousarray(rtilde), pilot_c, tau, p, sigma2)
     # Per-geometry generators keep a lone call's chunks (A / B APs), so every geometry draws the same numbers
     # in the same order as alone; the kernel treats each AP on its own, so its sums are the lone call's too.
     per_chunk = n_ap if isinstance(rng, np.random.Generator) else n_ap // len(rng)

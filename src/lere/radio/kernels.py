@@ -24,7 +24,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["KERNEL_PRECODERS", "accumulate_moments", "finish_moments"]
+__all__ = ["KERNEL_PRECODERS", "accumulate_moments", "estimation_terms", "finish_moments"]
 
 KERNEL_PRECODERS = {"mr": 0, "lmmse": 1}
 """precoder name -> kernel branch"""
@@ -231,35 +231,19 @@ def finish_moments(mean: np.ndarray, power: np.ndarray, outer: np.ndarray, error
 
 
 @numba.njit(cache=True, error_model="numpy")
-def pilot_covariances(rtilde: np.ndarray, pilot: np.ndarray, n_pilots: int, ul_power: float,
-                      noise_power: float) -> np.ndarray:
-    """tau_p Psi_t (A, tau_p, N, N), Psi_t = sum_{k: w_k = t} tau_p p Rtilde_k + sigma^2 I (Eq. mmse_estimator)."""
-    n_ap, n_ue, n, _ = rtilde.shape
-    out = np.zeros((n_ap, n_pilots, n, n), dtype=np.complex128)
-    for a in range(n_ap):
-        for k in range(n_ue):
-            t = pilot[a, k]
-            for i in range(n):
-                for j in range(n):
-                    out[a, t, i, j] += (n_pilots * n_pilots * ul_power) * rtilde[a, k, i, j]
-        for t in range(n_pilots):
-            for i in range(n):
-                out[a, t, i, i] += n_pilots * noise_power
-    return out
-
-
-@numba.njit(cache=True, error_model="numpy")
-def estimation_terms(rtilde: np.ndarray, pilot: np.ndarray, lam: np.ndarray, vec: np.ndarray, n_pilots: int,
-                     ul_power: float, noise_power: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def estimation_terms(rtilde: np.ndarray, pilot: np.ndarray, n_pilots: int, ul_power: float,
+                     noise_power: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``mix`` of ``accumulate_moments``, the error covariances C_k (A,K,N,N) and z_const (A,N,N).
 
-    From the eigendecomposition tau_p Psi_t = V diag(lam) V^H (``pilot_covariances``), with
-    Q = (tau_p Psi_t)^{-1/2} = V diag(lam^{-1/2}) V^H and B_k = Rtilde_k Q (t = w_k):
+    With tau_p Psi_t = V diag(lam) V^H, Psi_t = sum_{k: w_k = t} tau_p p Rtilde_k + sigma^2 I
+    (Eq. mmse_estimator), Q = (tau_p Psi_t)^{-1/2} = V diag(lam^{-1/2}) V^H and B_k = Rtilde_k Q (t = w_k):
     mix_k = sqrt(1/2) sqrt(p) Rtilde_k Psi_t^{-1} (tau_p Psi_t)^{1/2} = sqrt(p/2) tau_p B_k and
     C_k = Rtilde_k - tau_p p Rtilde_k Psi_t^{-1} Rtilde_k = Rtilde_k - tau_p^2 p B_k B_k^H (Hermitian by
-    construction); z_const = p sum_k C_k + sigma^2 I. Psi_t >= sigma^2 I, so lam > 0.
+    construction); z_const = p sum_k C_k + sigma^2 I. Psi_t >= sigma^2 I, so lam > 0 even where
+    R_NLoS is near-singular.
     """
     n_ap, n_ue, n, _ = rtilde.shape
+    psi = np.empty((n, n), dtype=np.complex128)
     q = np.empty((n_pilots, n, n), dtype=np.complex128)
     bk = np.empty((n, n), dtype=np.complex128)
     mix = np.empty((n_ap, n_ue, n, n), dtype=np.complex128)
@@ -269,11 +253,20 @@ def estimation_terms(rtilde: np.ndarray, pilot: np.ndarray, lam: np.ndarray, vec
     c_err = n_pilots * n_pilots * ul_power
     for a in range(n_ap):
         for t in range(n_pilots):
+            psi[:] = 0.0
+            for k in range(n_ue):
+                if pilot[a, k] == t:
+                    for i in range(n):
+                        for j in range(n):
+                            psi[i, j] += c_err * rtilde[a, k, i, j]
+            for i in range(n):
+                psi[i, i] += n_pilots * noise_power
+            lam, vec = np.linalg.eigh(psi)
             for i in range(n):
                 for j in range(n):
                     s = 0j
                     for e in range(n):
-                        s += vec[a, t, i, e] * np.conj(vec[a, t, j, e]) / np.sqrt(lam[a, t, e])
+                        s += vec[i, e] * np.conj(vec[j, e]) / np.sqrt(lam[e])
                     q[t, i, j] = s
         for k in range(n_ue):
             t = pilot[a, k]
