@@ -25,7 +25,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-TARGET_MS = 8.0
+TARGET_MS = 1.5  # issue 16: one FM slot on one core
 EVAL_TARGET_RATIO = 3.0
 
 

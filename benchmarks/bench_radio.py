@@ -3,7 +3,8 @@
 Beside each vectorised timing, a plain per-realization loop implementation of the same Monte Carlo
 UatF computation (Section II; the loop structure of Bjornson & Sanguinetti's reference code) runs in
 the same process, on the same geometry, and the ratio is printed together with both SE estimates
-and the peak memory (tracemalloc) of one ``channel_statistics`` call.
+and the peak memory (tracemalloc) of one ``channel_statistics`` call. "normal draws alone" is the part of
+``channel_statistics`` that the random stream fixes: ``standard_normal`` of the same shape, timed alone.
 
     python benchmarks/bench_radio.py [--quick]     (= lere bench radio)
 """
@@ -29,6 +30,9 @@ from lere.radio import (
     rician_factor,
     steering_vector,
 )
+
+TARGET_MS = 3.0
+"""issue 16: channel_statistics at M=4 N=6 K=10 R=1000 on one core"""
 
 
 def reference_se(uav: np.ndarray, ue: np.ndarray, params: RadioParams, realizations: int,
@@ -110,8 +114,13 @@ def _case(m: int, n: int, k: int, realizations: int, repeat: int, ref_realizatio
     channel_statistics(uav, ue, params, realizations, np.random.default_rng(1))
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    line = (f"M={m:2d} N={n} K={k:2d} R={realizations:5d} | channel_statistics {t_stats * 1e3:8.2f} ms | "
-            f"downlink_se {t_rho * 1e3:6.3f} ms | peak {peak / 2**20:6.1f} MiB | mean SE {se.mean():.4f}")
+    shape = (m, params.n_pilots, n, 2, realizations)  # what channel_statistics draws, in one chunk
+    t_draw = _time(lambda: np.random.default_rng(1).standard_normal(shape), repeat)
+    line = (f"M={m:2d} N={n} K={k:2d} R={realizations:5d} | channel_statistics {t_stats * 1e3:8.2f} ms "
+            f"(normal draws alone {t_draw * 1e3:5.2f} ms) | downlink_se {t_rho * 1e3:6.3f} ms | "
+            f"peak {peak / 2**20:6.1f} MiB | mean SE {se.mean():.4f}")
+    if (m, n, k, realizations) == (4, 6, 10, 1000):
+        line += f" | target <= {TARGET_MS:.0f} ms: {'met' if t_stats * 1e3 <= TARGET_MS else 'MISSED'}"
     if ref_realizations is not None:
         t0 = time.perf_counter()
         ref = reference_se(uav, ue, params, ref_realizations, np.random.default_rng(2), rho)
@@ -139,7 +148,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="fewer repetitions, smaller reference runs")
     args = parser.parse_args()
     repeat = 3 if args.quick else 15
-    print("radio engine benchmark (median wall time; targets: statistics <= 15 ms at R=1000, new rho <= 0.2 ms)")
+    print(f"radio engine benchmark (median wall time; targets: statistics <= {TARGET_MS:.0f} ms at M=4 N=6 "
+          "K=10 R=1000, new rho <= 0.2 ms)")
     for r in (200, 1000):
         _case(4, 6, 10, r, repeat, r if not args.quick else min(r, 200))
     for r in (200, 1000):

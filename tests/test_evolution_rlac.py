@@ -140,3 +140,27 @@ def test_bank_is_collected_once_per_scenario(tmp_path):
     by = {ep.meta["id"]: ep for ep in other.episodes}
     assert not np.array_equal(by["kmeans-ppa-0"].arrays["q_tgt"], by["kmeans-ppa+noise-0"].arrays["q_tgt"])
     assert np.array_equal(by["kmeans-ppa-0"].arrays["ue_pos"], by["kmeans-ppa+noise-0"].arrays["ue_pos"])
+
+
+def test_batched_bank_equals_episodes_run_one_by_one(tmp_path):
+    """collect_bank steps its episodes side by side; each equals the policy's lone episode on one env."""
+    from lere.baselines import make_policy
+    from lere.config import EvolutionConfig, LereConfig, RadioParams, ScenarioConfig
+    from lere.env import UavCellFreeEnv
+    from lere.evolution.bank import _SEED_BASE, NoisyPolicy, collect_bank
+    from lere.marl.rollout import run_policy_episode
+
+    sc = ScenarioConfig(n_uavs=2, n_ues=4, episode_length=3, se_window=1,
+                        radio=RadioParams(realizations=4, eval_realizations=4))
+    config = LereConfig(scenario=sc, evolution=EvolutionConfig(rlac_episodes_per_policy=2))
+    bank = collect_bank(config, tmp_path, seed=3)
+    env = UavCellFreeEnv(sc, motion=config.evolution.motion, keep_records=True)
+    for ep in bank.episodes:
+        policy = make_policy(ep.meta["policy"], seed=3)
+        if ep.meta["noisy"]:
+            policy = NoisyPolicy(policy, config.evolution.rlac_noise_std, seed=4)
+        run_policy_episode(env, policy, _SEED_BASE + 3 * 1_000 + ep.meta["episode"])
+        lone = env.episode_record()
+        assert set(lone.arrays) == set(ep.arrays)
+        for name, arr in lone.arrays.items():
+            np.testing.assert_array_equal(ep.arrays[name], arr, err_msg=f"{ep.meta['id']}: {name}")

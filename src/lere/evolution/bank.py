@@ -29,6 +29,9 @@ BANK_POLICIES: tuple[tuple[str, bool], ...] = (
 """(policy name, with action noise)"""
 _SEED_BASE = 20_000
 """env seeds of bank episodes (distinct from the training episodes' hashed seeds and the test seeds)"""
+_BATCH = 16
+"""bank episodes stepped together in one UavCellFreeVecEnv: each equals its lone run (docs/design.md
+"Batched environment"), and the batch shares the per-call cost of flight and radio"""
 
 
 class NoisyPolicy:
@@ -64,9 +67,7 @@ def bank_key(config: LereConfig, motion: str, seed: int) -> str:
 
 def collect_bank(config: LereConfig, folder: Path, seed: int = 0, progress: bool = False) -> EpisodeBank:
     """Collect (or reload) the bank for ``config.scenario`` under ``config.evolution.motion``."""
-    from lere.baselines import make_policy
-    from lere.env import UavCellFreeEnv
-    from lere.marl.rollout import run_policy_episode
+    from tqdm import tqdm
 
     evo = config.evolution
     folder = Path(folder)
@@ -79,24 +80,46 @@ def collect_bank(config: LereConfig, folder: Path, seed: int = 0, progress: bool
     plan = [(name, noisy, e) for name, noisy in BANK_POLICIES for e in range(evo.rlac_episodes_per_policy)]
     ids = [f"{name}{'+noise' if noisy else ''}-{e}" for name, noisy, e in plan]
     atomic_write_json(manifest_path, {"key": key, "complete": False, "ids": ids})
-    env = UavCellFreeEnv(config.scenario, motion=evo.motion, keep_records=True)
-    from tqdm import tqdm
-
-    episodes = []
-    for (name, noisy, e), ep_id in zip(tqdm(plan, desc="RLAC bank", unit="ep", disable=not progress), ids):
+    records: dict[str, EpisodeRecord] = {}
+    pending = []
+    for (name, noisy, e), ep_id in zip(plan, ids):
         path = folder / f"{ep_id}.npz"
         if path.is_file():
             record = EpisodeRecord.load(path)
             if record.meta.get("bank_key") == key:  # an episode of this very bank, from an interrupted run
-                episodes.append(record)
+                records[ep_id] = record
                 continue
-        policy = make_policy(name, seed=seed)
-        if noisy:
-            policy = NoisyPolicy(policy, evo.rlac_noise_std, seed=seed + 1)
-        run_policy_episode(env, policy, _SEED_BASE + seed * 1_000 + e)
-        record = env.episode_record(meta={"id": ep_id, "policy": name, "noisy": noisy, "bank_seed": seed,
-                                          "episode": e, "bank_key": key})
-        record.save(path)
-        episodes.append(record)
+        pending.append((name, noisy, e, ep_id))
+    with tqdm(total=len(plan), initial=len(records), desc="RLAC bank", unit="ep", disable=not progress) as bar:
+        for start in range(0, len(pending), _BATCH):
+            for record in _collect_batch(config, pending[start:start + _BATCH], key, seed):
+                record.save(folder / f"{record.meta['id']}.npz")
+                records[record.meta["id"]] = record
+                bar.update(1)
     atomic_write_json(manifest_path, {"key": key, "complete": True, "ids": ids})
-    return EpisodeBank(tuple(episodes))
+    return EpisodeBank(tuple(records[i] for i in ids))
+
+
+def _collect_batch(config: LereConfig, batch: list[tuple[str, bool, int, str]], key: str,
+                   seed: int) -> list[EpisodeRecord]:
+    """The episodes (policy name, noisy, episode, id) of ``batch``, run side by side, one policy object each."""
+    from lere.baselines import make_policy
+    from lere.env import UavCellFreeVecEnv
+    from lere.marl.rollout import run_episodes_batched
+
+    evo = config.evolution
+    vec = UavCellFreeVecEnv(config.scenario, motion=evo.motion, num_envs=len(batch), keep_records=True)
+    policies = [NoisyPolicy(make_policy(name, seed=seed), evo.rlac_noise_std, seed=seed + 1) if noisy
+                else make_policy(name, seed=seed) for name, noisy, _, _ in batch]
+
+    def reset(vec_env: Any) -> None:
+        for policy, env in zip(policies, vec_env.envs):
+            policy.reset(env)
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        return np.stack([policy.act(o, env) for policy, o, env in zip(policies, obs, vec.envs)])
+
+    run_episodes_batched(vec, act, [_SEED_BASE + seed * 1_000 + e for _, _, e, _ in batch], on_reset=reset)
+    return [env.episode_record(meta={"id": ep_id, "policy": name, "noisy": noisy, "bank_seed": seed, "episode": e,
+                                     "bank_key": key})
+            for env, (name, noisy, e, ep_id) in zip(vec.envs, batch)]
