@@ -262,11 +262,12 @@ def estimation_terms(rtilde: np.ndarray, pilot: np.ndarray, n_pilots: int, ul_po
             for i in range(n):
                 psi[i, i] += n_pilots * noise_power
             lam, vec = np.linalg.eigh(psi)
+            inv_root = 1.0 / np.sqrt(lam)
             for i in range(n):
                 for j in range(n):
                     s = 0j
                     for e in range(n):
-                        s += vec[i, e] * np.conj(vec[j, e]) / np.sqrt(lam[e])
+                        s += vec[i, e] * inv_root[e] * np.conj(vec[j, e])
                     q[t, i, j] = s
         for k in range(n_ue):
             t = pilot[a, k]
