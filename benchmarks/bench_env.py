@@ -111,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nreference step (numpy flight loop {t_flight_ref * 1e3:.1f} ms in place of the kernel): "
           f"{reference * 1e3:.1f} ms; ratio {reference / total:.1f}x")
     status = "met" if total * 1e3 <= TARGET_MS else "MISSED"
-    print(f"target: <= {TARGET_MS:.0f} ms per step ({status})")
+    print(f"target: <= {TARGET_MS:.1f} ms per step ({status})")
     _batched_steps(cfg, reward, args.quick)
     _batched_evaluation(cfg, args.quick)
     return 0
