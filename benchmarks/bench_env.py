@@ -25,7 +25,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-TARGET_MS = 8.0
+TARGET_MS = 1.5  # issue 16: one FM slot on one core
 EVAL_TARGET_RATIO = 3.0
 
 
@@ -111,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nreference step (numpy flight loop {t_flight_ref * 1e3:.1f} ms in place of the kernel): "
           f"{reference * 1e3:.1f} ms; ratio {reference / total:.1f}x")
     status = "met" if total * 1e3 <= TARGET_MS else "MISSED"
-    print(f"target: <= {TARGET_MS:.0f} ms per step ({status})")
+    print(f"target: <= {TARGET_MS:.1f} ms per step ({status})")
     _batched_steps(cfg, reward, args.quick)
     _batched_evaluation(cfg, args.quick)
     return 0

@@ -19,8 +19,8 @@ import numpy as np
 
 from lere.config import RadioParams
 from lere.radio.correlation import local_scattering, steering_vector
-from lere.radio.estimation import estimator_matrices, los_mean
-from lere.radio.kernels import KERNEL_PRECODERS, accumulate_moments
+from lere.radio.estimation import los_mean
+from lere.radio.kernels import KERNEL_PRECODERS, accumulate_moments, estimation_terms, finish_moments
 from lere.radio.geometry import geometry, large_scale_fading, los_probability, rician_factor
 from lere.radio.pilots import assign_pilots
 from lere.radio.precoding import get_precoder
@@ -189,19 +189,6 @@ def _check_rho(stats: ChannelStats, rho: object) -> np.ndarray:
 # ----------------------------------------------------------------------------------------------
 # statistics
 # ----------------------------------------------------------------------------------------------
-def _hermitian_sqrt(mat: np.ndarray) -> np.ndarray:
-    """Hermitian PSD square root; clips round-off negative eigenvalues (R_NLoS can be near-singular)."""
-    lam, vec = np.linalg.eigh(mat)
-    return (vec * np.sqrt(np.clip(lam, 0.0, None))[..., None, :]) @ np.conj(np.swapaxes(vec, -1, -2))
-
-
-def _hermitian_complete(upper: np.ndarray, lower: bool = False) -> np.ndarray:
-    """Fill the other triangle of the last two axes by Hermitian symmetry."""
-    n = upper.shape[-1]
-    strict = np.tril(np.ones((n, n), bool), -1) if not lower else np.triu(np.ones((n, n), bool), 1)
-    return np.where(strict, np.conj(np.swapaxes(upper, -1, -2)), upper)
-
-
 def _draws(rng: np.random.Generator | list[np.random.Generator], shape: tuple[int, ...]) -> np.ndarray:
     """White normals (A, tau_p, N, 2, count): from the one ``rng``, or from geometry b's own generator
     for its block of A / B APs, exactly what a lone call with that generator draws for the same chunk."""
@@ -214,7 +201,7 @@ def _draws(rng: np.random.Generator | list[np.random.Generator], shape: tuple[in
 def _second_order(rng: np.random.Generator | list[np.random.Generator], gbar: np.ndarray, rtilde: np.ndarray,
                   pilot: np.ndarray, params: RadioParams, realizations: int, precoder: str
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Error covariance, E||v||^2 (A,K), E{v_l^H g_k} (A,K,K) and E|v_l^H g_k|^2 (A,K,K).
+    """Error covariance, E||v||^2 (A,K) and the normalised gain and gain_var (A,K,K) of ``ChannelStats``.
 
     g_k = ghat_k + e_k with the error e_k ~ CN(0, C_k) independent of every estimate (orthogonality
     of the MMSE estimator, jointly Gaussian), hence of every precoder. So E{v_l^H e_k} = 0 and
@@ -225,18 +212,13 @@ def _second_order(rng: np.random.Generator | list[np.random.Generator], gbar: np
     kind = KERNEL_PRECODERS[precoder]
     n_ap, n_ue, n = gbar.shape
     tau, p, sigma2 = params.n_pilots, params.ul_power, params.noise_power
-    psi, estimator, error_cov = estimator_matrices(rtilde, pilot, tau, p, sigma2)
-    psi_sqrt = _hermitian_sqrt(tau * psi)
-    z_const = p * error_cov.sum(axis=1) + sigma2 * np.eye(n)  # deterministic part of Eq. (lmmse)
+    pilot_c = np.ascontiguousarray(pilot, dtype=np.int64)
+    mix, error_cov, z_const = estimation_terms(np.ascontiguousarray(rtilde), pilot_c, tau, p, sigma2)
     # Per-geometry generators keep a lone call's chunks (A / B APs), so every geometry draws the same numbers
     # in the same order as alone; the kernel treats each AP on its own, so its sums are the lone call's too.
     per_chunk = n_ap if isinstance(rng, np.random.Generator) else n_ap // len(rng)
     chunk = max(1, min(realizations, _CHUNK_ELEMENTS // (per_chunk * tau * n)))
-    # mix[a, k] = sqrt(1/2) estimator[a, k] (tau_p Psi_{w_k})^{1/2}: white real normals -> estimate
-    pilot_c = np.ascontiguousarray(pilot, dtype=np.int64)
-    sqrt_k = np.take_along_axis(psi_sqrt, pilot_c[:, :, None, None], axis=1)
-    mix = np.ascontiguousarray(np.sqrt(0.5) * (estimator @ sqrt_k))
-    gbar_c, z_const = np.ascontiguousarray(gbar), np.ascontiguousarray(z_const)
+    gbar_c = np.ascontiguousarray(gbar)
     mean = np.zeros((n_ap, n_ue, n_ue), dtype=complex)
     power = np.zeros((n_ap, n_ue, n_ue))
     outer = np.zeros((n_ap, n_ue, n, n), dtype=complex)
@@ -246,11 +228,7 @@ def _second_order(rng: np.random.Generator | list[np.random.Generator], gbar: np
         w = _draws(rng, (n_ap, tau, n, 2, count))  # real, imaginary parts; realizations last
         accumulate_moments(w, gbar_c, mix, pilot_c, z_const, p, kind, mean, power, outer)
         done += count
-    mean, power, outer = _hermitian_complete(mean), _hermitian_complete(power), _hermitian_complete(outer, lower=True)
-    outer /= realizations
-    power = power / realizations + np.einsum("aknm,almn->alk", error_cov, outer).real
-    vnorm = np.trace(outer, axis1=-2, axis2=-1).real
-    return error_cov, vnorm, mean / realizations, power
+    return (error_cov, *finish_moments(mean, power, outer, error_cov, realizations))
 
 
 def _readonly(**arrays: np.ndarray) -> dict[str, np.ndarray]:
@@ -277,12 +255,8 @@ def _statistics(uav: np.ndarray, ue: np.ndarray, params: RadioParams, realizatio
     r_nlos = local_scattering(azim.reshape(flat), n, params.antenna_spacing, np.radians(params.asd_deg))
     rtilde = (beta / (1.0 + kappa)).reshape(flat)[..., None, None] * r_nlos  # Eq. (nlos)
     pilot_ap = np.repeat(pilot, n_uav, axis=0)
-    error_cov, vnorm, mean, power = _second_order(rng, gbar, rtilde, pilot_ap, params, realizations, precoder)
-    # Normalise by E||v_ml||^2 so that amplitudes sqrt(p_ml) enter directly; an AP whose estimate of
-    # UE l underflows to zero (absurdly far) contributes nothing instead of NaN.
-    safe = np.where(vnorm > 0.0, vnorm, 1.0)
-    gain = np.where((vnorm > 0.0)[..., None], mean / np.sqrt(safe)[..., None], 0.0)
-    gain_var = np.where((vnorm > 0.0)[..., None], np.maximum(power - np.abs(mean) ** 2, 0.0) / safe[..., None], 0.0)
+    # gain, gain_var normalised by E||v_ml||^2 so that amplitudes sqrt(p_ml) enter directly
+    error_cov, vnorm, gain, gain_var = _second_order(rng, gbar, rtilde, pilot_ap, params, realizations, precoder)
     out = []
     for b in range(n_geo):
         s = slice(b * n_uav, (b + 1) * n_uav)
