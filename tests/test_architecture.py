@@ -13,7 +13,9 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 LAYERS: dict[str, int] = {
     "io": 0,
     "config": 1, "config_base": 1, "config_scenario": 1, "presets": 1,
-    "flight": 2, "radio": 2,
+    # jobs imports only io and config: it hashes a job's config and imports its trainer by name in the worker,
+    # so evolution and experiments (above) share one runner without it depending on them
+    "flight": 2, "radio": 2, "jobs": 2,
     "env": 3,
     "rewards": 4, "baselines": 4,
     "marl": 5,

@@ -8,10 +8,11 @@ import dataclasses
 import pytest
 
 from lere.config import LereConfig
-from lere.evolution.backends import TrainJob, run_job
 from lere.evolution.offline import PLANNER_GENOMES, render_reward
 from lere.evolution.presets import apply_evolve_preset
 from lere.evolution.shared import GROUP_TRAINER
+from lere.evolution.training import DEFAULT_TRAINER
+from lere.jobs import TrainJob, run_job
 
 
 def smoke(episodes=3):
@@ -20,8 +21,9 @@ def smoke(episodes=3):
 
 
 def job(cfg, out, name="g", members=(), **kw):
-    return TrainJob(name=name, reward_code=kw.pop("code", ""), config=cfg, seed=0, out=str(out), episodes=3,
-                    eval_episodes=1, eval_seed=cfg.maddpg.eval_seed, motion="fm", members=tuple(members), **kw)
+    return TrainJob(name=name, trainer=kw.pop("trainer", DEFAULT_TRAINER), reward_code=kw.pop("code", ""), config=cfg,
+                    seed=0, out=str(out), episodes=3, eval_episodes=1, eval_seed=cfg.maddpg.eval_seed, motion="fm",
+                    members=tuple(members), **kw)
 
 
 @pytest.fixture

@@ -7,6 +7,7 @@ so an interrupted run continues where it stopped when given the same --out. Exam
     lere reproduce --preset paper --out reproduce-paper          # paper scale, resumable
     lere reproduce --preset smoke --only cross_eval --out /tmp/r # one experiment, tiny budget
     lere reproduce --designer openai --base-url http://127.0.0.1:8000/v1 --model qwen --out reproduce-llm
+    lere reproduce --preset paper --backend ray --address HOST:6379 # training jobs on a Ray cluster
 
 The report opens with the paper's claims, each with the paper's figure, ours with its 95 % interval and a
 verdict computed from the intervals (also in OUT/summary.json). The reward-evolution experiments (ablation,
@@ -37,6 +38,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "paper); the flight-error study always reports both")
     add_layout_arguments(parser)
     add_designer_arguments(parser)
+    parser.add_argument("--backend", choices=("local", "ray"), default="local",
+                        help="where training jobs run: local processes (the preset's worker count) or Ray tasks "
+                             "(the optional extra: pip install 'lere[ray]'); results do not depend on it")
+    parser.add_argument("--address", default="", help="Ray cluster address (backend ray; default: a local Ray)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="training jobs at once (default: the preset's, 2)")
     parser.add_argument("--force", action="store_true", help="start anew in an --out that holds another run")
 
 
@@ -54,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out or f"reproduce-{args.preset}")
     try:
         reproduce(preset=args.preset, out=out, only=args.only, config=with_designer(args), seed=seed_of(args),
-                  progress=not args.no_progress, force=args.force)
+                  progress=not args.no_progress, force=args.force, backend=args.backend, address=args.address,
+                  workers=args.workers)
     except KeyboardInterrupt:
         print(f"lere reproduce: interrupted; finished experiments are kept in {out / 'experiments'}: run the same "
               "command again to continue", file=sys.stderr)

@@ -7,11 +7,10 @@
     print(result.best_code)                                     # R_opt as code
 
 Designers (``DESIGNERS``): ``openai`` (any OpenAI-compatible chat endpoint) and ``offline`` (a
-deterministic rule-based designer, not an LLM). Training backends (``BACKENDS``): ``local``
-processes and ``ray``.
+deterministic rule-based designer, not an LLM). Candidates train through :mod:`lere.jobs` (backends
+``local`` processes and ``ray``).
 """
 
-from lere.evolution.backends import BACKENDS, LocalBackend, RayBackend, TrainJob, run_job
 from lere.evolution.designers import (DESIGNERS, Budget, BudgetExceeded, DesignerError, DesignReply, DesignRequest,
                                       OpenAIDesigner, make_designer)
 from lere.evolution.extract import Extraction, extract_reward_code
@@ -24,6 +23,5 @@ from lere.evolution.rlac import EpisodeBank, RlacResult, ScreenResult, rlac_chec
 
 __all__ = ["run_lere", "run_eureka", "load_result", "EvolutionResult", "EvolutionMethod", "LereMethod", "EurekaMethod",
            "METHODS", "DESIGNERS", "make_designer", "OpenAIDesigner", "OfflineDesigner", "DesignRequest", "DesignReply",
-           "DesignerError", "BudgetExceeded", "Budget", "BACKENDS", "LocalBackend", "RayBackend", "TrainJob", "run_job",
-           "extract_reward_code", "Extraction", "HistoryContext", "RoundEntry", "EpisodeBank", "RlacResult",
-           "ScreenResult", "rlac_check", "screen_candidate"]
+           "DesignerError", "BudgetExceeded", "Budget", "extract_reward_code", "Extraction", "HistoryContext",
+           "RoundEntry", "EpisodeBank", "RlacResult", "ScreenResult", "rlac_check", "screen_candidate"]

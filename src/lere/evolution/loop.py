@@ -28,7 +28,6 @@ unanswered candidates have no reply.json, so a resume asks again) or interrupted
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import logging
 import time
 from collections.abc import Mapping
@@ -36,8 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from lere.config import LereConfig, config_to_dict, load_config, save_config
-from lere.evolution.backends import DEFAULT_TRAINER, TrainJob, make_backend
+from lere.config import LereConfig, load_config, save_config
 from lere.evolution.context import system_message
 from lere.evolution.designers import (Budget, BudgetExceeded, Designer, DesignerError, DesignerUnreachable,
                                       DesignRequest, make_designer)
@@ -48,7 +46,9 @@ from lere.evolution.methods import EvolutionMethod, make_method
 from lere.evolution.records import RUN_FORMAT, TIE_S_EP, Candidate, EvolutionResult, load_result, read_json
 from lere.evolution.report import candidates_csv, plot_rounds, render_report
 from lere.evolution.rlac import EpisodeBank, ScreenResult, screen_candidate
+from lere.evolution.training import DEFAULT_TRAINER
 from lere.io import atomic_write_json, atomic_write_text
+from lere.jobs import TrainJob, check_backend, keyed_config, run_jobs, save_result, stored_result
 
 __all__ = ["EvolutionResult", "run_lere", "run_eureka", "load_result", "RUN_FORMAT"]
 
@@ -186,21 +186,20 @@ class _Run:
         for cand in cands:
             if cand.screen is None or not cand.screen["passed"]:
                 continue
-            job = TrainJob(name=cand.name, reward_code=cand.code, config=self.config, seed=self.seed,
-                           out=str(cand.folder / "job"), episodes=self.evo.train_episodes,
-                           eval_episodes=self.evo.eval_episodes, eval_seed=self.config.maddpg.eval_seed,
-                           motion=self.evo.motion, trainer=self.trainer, device=self.device)
-            if job.result_path.is_file():
-                cand.outcome = read_json(job.result_path)
-            else:
+            job = TrainJob(name=cand.name, trainer=self.trainer, reward_code=cand.code, config=self.config,
+                           seed=self.seed, episodes=self.evo.train_episodes, eval_episodes=self.evo.eval_episodes,
+                           eval_seed=self.config.maddpg.eval_seed, out=str(cand.folder / "job"),
+                           motion=self.evo.motion, device=self.device)
+            # a failed candidate's verdict is kept: later rounds' feedback was built on it
+            cand.outcome = stored_result(job)
+            if cand.outcome is None:
                 jobs.append((cand, job))
         if not jobs:
             return
         if self.evo.relabel:
             self._train_shared(jobs)
             return
-        backend = make_backend(self.evo.backend, self.evo.workers, self.evo.job_timeout, self.evo.address)
-        log.info("training %d candidate(s) on the %s backend (%d worker(s))", len(jobs), backend.name,
+        log.info("training %d candidate(s) on the %s backend (%d worker(s))", len(jobs), self.evo.backend,
                  self.evo.workers)
         from tqdm import tqdm
 
@@ -214,7 +213,8 @@ class _Run:
             self.save_run_json("running")
 
         try:
-            results = backend.run([j for _, j in jobs], on_done=done)
+            results = run_jobs([j for _, j in jobs], self.evo.backend, self.evo.workers, self.evo.job_timeout,
+                               self.evo.address, on_done=done)
         finally:
             bar.close()
         for (cand, _), result in zip(jobs, results):
@@ -228,17 +228,14 @@ class _Run:
         group = dataclasses.replace(first, name=f"shared-{'-'.join(c.name for c, _ in jobs)}", reward_code="",
                                     out=str(jobs[0][0].folder.parent / "shared"), trainer=GROUP_TRAINER,
                                     members=tuple((c.name, j.reward_code, j.out) for c, j in jobs))
-        backend = make_backend(self.evo.backend, 1, self.evo.job_timeout * len(jobs), self.evo.address)
-        log.info("training %d candidate(s) on shared, relabelled transitions (%s backend)", len(jobs), backend.name)
-        (result,) = backend.run([group])
+        log.info("training %d candidate(s) on shared, relabelled transitions (%s backend)", len(jobs),
+                 self.evo.backend)
+        (result,) = run_jobs([group], self.evo.backend, 1, self.evo.job_timeout * len(jobs), self.evo.address)
         for (cand, job), member in zip(jobs, result.get("members") or [None] * len(jobs)):
             outcome = member if result["status"] == "ok" else {
                 "name": cand.name, "status": result["status"], "error": f"shared group: {result.get('error')}",
                 "wall_s": result.get("wall_s")}
-            outcome = {**outcome, "wall_s": result.get("wall_s")}
-            Path(job.out).mkdir(parents=True, exist_ok=True)
-            atomic_write_json(job.result_path, outcome)
-            cand.outcome = outcome
+            cand.outcome = save_result(job, {**outcome, "wall_s": result.get("wall_s")})
         self.save_run_json("running")
 
     # ---- feedback and selection ----------------------------------------------------------------
@@ -399,7 +396,7 @@ def _start(config: LereConfig, out: Path, seed: int, resume: bool, designer: Des
             raise FileExistsError(f"{str(out)!r} already holds an evolution run; pass resume=True (--resume) to "
                                   "continue it or choose another --out")
         stored = load_config(out / "config.toml")
-        if config_to_dict(stored) != config_to_dict(config):
+        if keyed_config(stored) != keyed_config(config):  # the backend and worker count may change
             raise ValueError(f"config differs from the one stored in {str(out / 'config.toml')!r}; resume with the "
                              "same configuration (lere evolve --resume RUN reads the stored one)")
         if meta["seed"] != seed:
@@ -409,8 +406,7 @@ def _start(config: LereConfig, out: Path, seed: int, resume: bool, designer: Des
         wall_before = float(meta.get("wall_s", 0.0))
     elif out.is_dir() and any(out.iterdir()):
         raise FileExistsError(f"{str(out)!r} is not empty and holds no evolution run; choose another --out")
-    if config.evolution.backend == "ray" and importlib.util.find_spec("ray") is None:
-        raise ValueError("evolution.backend = 'ray' needs Ray: pip install 'lere[ray]' (or use backend 'local')")
+    check_backend(config.evolution.backend)
     # the designer first: a missing API key must not leave a half-made run directory behind
     budget = Budget.for_config(config.evolution, out / "budget.json")
     if designer is None:

@@ -20,8 +20,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from lere.evolution.backends import TrainJob
 from lere.io import atomic_write
+from lere.jobs import TrainJob
 
 __all__ = ["train_group", "measure", "GROUP_TRAINER"]
 
@@ -114,7 +114,7 @@ def measure(config: Any, codes: Sequence[str], out: str | Path, seed: int = 0) -
     Both sides use the same trainer code path (:func:`train_group`), independently one candidate per
     group and jointly all K in one group, so the ratio isolates what sharing the rollouts saves.
     """
-    from lere.evolution.backends import run_job
+    from lere.jobs import run_job
 
     out = Path(out)
     evo = config.evolution

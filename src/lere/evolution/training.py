@@ -1,6 +1,6 @@
 """The default trainer of evolution jobs: MADDPG (``lere.marl.train``) then a test evaluation.
 
-Runs inside a worker process (see :mod:`lere.evolution.backends`). The reward is loaded from the
+Runs inside a worker process (see :mod:`lere.jobs`). The reward is loaded from the
 job's code text; during training it is wrapped in :class:`DiagnosticReward`, which adds the per-UAV
 state metrics (PER, position error, speed, SE share) to each step's breakdown as *unweighted*
 ``metric:<name>`` local terms. The rewards the agents learn from are untouched; the trainer's
@@ -16,9 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from lere.evolution.backends import TrainJob
+from lere.jobs import TrainJob
 
-__all__ = ["DiagnosticReward", "METRICS", "train_candidate", "evaluation_entry"]
+__all__ = ["DiagnosticReward", "METRICS", "train_candidate", "evaluation_entry", "DEFAULT_TRAINER"]
+
+DEFAULT_TRAINER = "lere.evolution.training:train_candidate"
 
 METRICS: tuple[str, ...] = ("PER", "position_error", "speed", "SE_share")
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from lere.experiments.core import METHOD_REWARDS, ExperimentOutput, ReproContext, Table
-from lere.experiments.runner import TrainJob
 from lere.experiments.style import METHOD_COLORS, MOTION_STYLES, figure, save_figure
+from lere.jobs import TrainJob
 
 __all__ = ["main_jobs", "run"]
 

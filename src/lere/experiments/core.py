@@ -12,8 +12,9 @@ from typing import Any
 
 from lere.config import LereConfig
 from lere.experiments.presets import ReproducePreset
-from lere.experiments.runner import TrainJob, run_jobs
+from lere.experiments.training import REPRO_TRAINER
 from lere.io import atomic_write_json
+from lere.jobs import TrainJob, run_jobs
 
 __all__ = ["Table", "ExperimentOutput", "ReproContext", "METHOD_REWARDS", "s_ep_sample"]
 
@@ -84,13 +85,16 @@ class ExperimentOutput:
 
 @dataclass
 class ReproContext:
-    """The preset, the base configuration and the output folder shared by all experiments."""
+    """The preset, the base configuration and the output folder shared by all experiments; ``backend`` and
+    ``address`` say where training jobs run (:mod:`lere.jobs`), which no result depends on."""
 
     preset: ReproducePreset
     base: LereConfig
     out: Path
     seed: int = 0
     progress: bool = True
+    backend: str = "local"
+    address: str = ""
 
     @property
     def jobs_root(self) -> Path:
@@ -123,11 +127,28 @@ class ReproContext:
 
     def job(self, label: str, reward_source: str, motion: str, seed: int, config: LereConfig | None = None,
             episodes: int | None = None, eval_motions: Sequence[str] = ("im", "fm")) -> TrainJob:
-        return TrainJob(label=label, reward_source=reward_source, motion=motion,
-                        config=config if config is not None else self.config(),
-                        episodes=self.preset.episodes if episodes is None else episodes, seed=seed,
-                        eval_motions=tuple(eval_motions), eval_episodes=self.preset.eval_episodes,
-                        eval_seed=10_000 + self.seed)
+        job = TrainJob(name=label, trainer=REPRO_TRAINER, reward_code=reward_source,
+                       config=config if config is not None else self.config(), seed=seed,
+                       episodes=self.preset.episodes if episodes is None else episodes,
+                       eval_episodes=self.preset.eval_episodes, eval_seed=10_000 + self.seed, out="", motion=motion,
+                       eval_motions=tuple(eval_motions))
+        # Foldered by content only: experiments that label the same job differently share it.
+        return dataclasses.replace(job, out=str(self.jobs_root / job.key))
 
     def run_jobs(self, jobs: Sequence[TrainJob]) -> dict[str, dict]:
-        return run_jobs(jobs, self.jobs_root, workers=self.preset.workers, progress=self.progress)
+        """Every job's result by key; unfinished jobs run on the context's backend, failed ones again."""
+        from tqdm import tqdm
+
+        with tqdm(desc="training jobs", unit="job", disable=not self.progress) as bar:
+            def done(job: TrainJob, result: Any) -> None:
+                bar.set_postfix_str(job.name)
+                bar.update()
+
+            results = run_jobs(jobs, self.backend, self.preset.workers, address=self.address, on_done=done,
+                               retry_failed=True)
+        failed = {job.key: (job, r) for job, r in zip(jobs, results) if r["status"] != "ok"}
+        if failed:
+            lines = [f"{job.name} ({job.out}): {r['status']}: {str(r.get('error', '')).strip()}"
+                     for job, r in failed.values()]
+            raise RuntimeError(f"{len(failed)} training job(s) failed; a rerun retries them:\n" + "\n".join(lines))
+        return {job.key: r for job, r in zip(jobs, results)}

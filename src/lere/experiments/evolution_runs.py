@@ -32,8 +32,9 @@ def evolution_run(ctx: ReproContext, variant: str) -> Any:
     cfg = ctx.config(episodes=p.evolution_episodes)
     evo = dataclasses.replace(
         cfg.evolution, method=method, motion="fm", iterations=p.lere_iterations, candidates=p.lere_candidates,
-        eureka_iterations=p.eureka_iterations, eureka_candidates=p.eureka_candidates, train_episodes=p.evolution_episodes, eval_episodes=p.eval_episodes, workers=p.workers,
-        **{switch: False for switch in disabled})
+        eureka_iterations=p.eureka_iterations, eureka_candidates=p.eureka_candidates,
+        train_episodes=p.evolution_episodes, eval_episodes=p.eval_episodes, workers=p.workers, backend=ctx.backend,
+        address=ctx.address, **{switch: False for switch in disabled})
     cfg = dataclasses.replace(cfg, evolution=evo)
     out = ctx.out / "evolution" / variant.replace("/", "").replace(" ", "_").lower()
     if method == "eureka":

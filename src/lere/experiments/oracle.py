@@ -12,6 +12,7 @@ are then tested on the same layouts, and the table shows how far each is from th
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import differential_evolution
@@ -91,7 +92,7 @@ def _policy_scores(ctx: ReproContext, seeds: list[int]) -> dict[str, list[float]
     ctx.run_jobs([jobs[(m, "fm", ctx.preset.seeds[0])] for m in METHOD_REWARDS])
     for method in METHOD_REWARDS:
         job = jobs[(method, "fm", ctx.preset.seeds[0])]
-        _, agent, _ = load_run(job.directory(ctx.jobs_root) / "train")
+        _, agent, _ = load_run(Path(job.out) / "train")
         scores[f"{method}-FM"] = [float(evaluate(agent.policy(), scenario, motion="fm", episodes=1, seed=s).S_ep[0])
                                   for s in seeds]
     baselines = (("kmeans-ppa", "K-means-PPA"), ("lloyd-ppa", "Lloyd-PPA"), ("random", "Random"), ("hover", "Hover"))

@@ -8,6 +8,7 @@ continues where it stopped.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -24,6 +25,7 @@ from lere.experiments.core import ExperimentOutput, ReproContext
 from lere.experiments.presets import get_preset
 from lere.experiments.report import environment_info, write_report
 from lere.io import atomic_write_json
+from lere.jobs import check_backend
 
 __all__ = ["EXPERIMENTS", "reproduce", "discussion"]
 
@@ -94,8 +96,6 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str,
 
 def _preset_dict(budget) -> dict:
     """The preset as TOML-friendly data (tuples of pairs become lists of lists)."""
-    import dataclasses
-
     def plain(val):
         if isinstance(val, tuple):
             return [list(v) if isinstance(v, tuple) else v for v in val]
@@ -106,9 +106,21 @@ def _preset_dict(budget) -> dict:
 
 def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: Sequence[str] | None = None,
               config: LereConfig | None = None, seed: int = 0, progress: bool = True,
-              force: bool = False) -> dict[str, ExperimentOutput]:
-    """Run the selected experiments (all by default) under ``preset`` and write ``report.md``/``.html``."""
+              force: bool = False, backend: str = "local", address: str = "",
+              workers: int | None = None) -> dict[str, ExperimentOutput]:
+    """Run the selected experiments (all by default) under ``preset`` and write ``report.md``/``.html``.
+
+    Training jobs and the evolution runs' candidates run on ``backend`` (:mod:`lere.jobs`: "local"
+    processes, or "ray", on the cluster at ``address`` when given), at most ``workers`` at once (default:
+    the preset's). No result depends on either, so they are not part of the stamp: a reproduction may
+    resume on another backend.
+    """
+    check_backend(backend)
     budget = get_preset(preset)
+    if workers is not None:
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        budget = dataclasses.replace(budget, workers=workers)
     selected = list(EXPERIMENTS) if not only else list(only)
     unknown = [k for k in selected if k not in EXPERIMENTS]
     if unknown:
@@ -130,7 +142,8 @@ def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: 
         for stale in (out / "experiments").glob("*.json"):
             stale.unlink()
     atomic_write_json(stamp_path, stamp)
-    ctx = ReproContext(preset=budget, base=base, out=out, seed=seed, progress=progress)
+    ctx = ReproContext(preset=budget, base=base, out=out, seed=seed, progress=progress, backend=backend,
+                       address=address)
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
     outputs: dict[str, ExperimentOutput] = {}
     for i, key in enumerate(selected, 1):

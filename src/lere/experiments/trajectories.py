@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from lere.experiments import paper_values
@@ -40,7 +42,7 @@ def run(ctx: ReproContext) -> ExperimentOutput:
     rows = []
     ctx.figures_dir.mkdir(parents=True, exist_ok=True)
     for name, job in selected.items():
-        with np.load(job.directory(ctx.jobs_root) / "trajectory_fm.npz") as npz:
+        with np.load(Path(job.out) / "trajectory_fm.npz") as npz:
             data = {k: npz[k] for k in npz.files}
         window = min(ctx.base.scenario.se_window, data["se_mean"].shape[0])
         s_ep = float(data["se_mean"][-window:].mean())

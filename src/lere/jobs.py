@@ -1,23 +1,28 @@
-"""Training backends: candidate jobs run in parallel, each in its own process, with a time limit.
+"""The one job runner of ``lere evolve`` and ``lere reproduce``: content-keyed, cached, resumable, parallel.
 
-A :class:`TrainJob` is plain data (reward code text, the config, seeds, an output folder and the
-trainer as a ``"module:function"`` path), so it pickles into a spawned process or a Ray task; the
-trainer returns a JSON-compatible dict and :func:`run_job` writes it to ``<out>/result.json``
-atomically. Nobody parses stdout. A worker that dies, raises or overruns ``job_timeout`` yields a
-failed result for that candidate (``status`` "failed" / "timeout"), never a hang.
+A :class:`TrainJob` is plain data (reward code text, the config, seeds, budgets, an output folder and
+the trainer as a ``"module:function"`` path), so it pickles into a spawned process or a Ray task. Its
+:attr:`~TrainJob.key` hashes everything that decides its result; the trainer returns a JSON-compatible
+dict and :func:`run_job` writes it, stamped with the key, to ``<out>/result.json`` atomically. Nobody
+parses stdout. :func:`run_jobs` returns the stored result of every job whose ``result.json`` carries
+its key (a resumed run redoes nothing finished) and runs the rest on a backend. A worker that dies,
+raises or overruns ``job_timeout`` yields a failed result (``status`` "failed" / "timeout"), never a hang.
 
-* ``local``: ``multiprocessing`` with the spawn start method, at most ``workers`` jobs at once, one
-  torch / BLAS thread per job.
+* ``local``: ``multiprocessing`` with the spawn start method, one process per job, at most ``workers``
+  at once, one torch / BLAS thread each.
 * ``ray``: Ray tasks (``num_cpus=1``, no automatic retries) on a local Ray or the cluster at
   ``address``; the optional ``[ray]`` extra.
 
-Jobs seed everything from ``TrainJob.seed`` inside the worker, so the same job gives the same
-result on either backend.
+Jobs seed everything from ``TrainJob.seed`` inside the worker, so a job gives the same result on
+either backend and with any number of workers.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import importlib
+import importlib.util
 import json
 import multiprocessing as mp
 import os
@@ -32,31 +37,47 @@ from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any
 
-from lere.config import LereConfig
+from lere.config import LereConfig, config_to_dict
 from lere.io import atomic_write_json
 
-__all__ = ["TrainJob", "run_job", "LocalBackend", "RayBackend", "BACKENDS", "make_backend", "DEFAULT_TRAINER"]
+__all__ = ["TrainJob", "run_job", "run_jobs", "stored_result", "save_result", "keyed_config", "LocalBackend",
+           "RayBackend", "BACKENDS", "make_backend", "check_backend", "PLACEMENT_FIELDS"]
 
-DEFAULT_TRAINER = "lere.evolution.training:train_candidate"
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+# Where and how many jobs run at once (``EvolutionConfig``) does not change a job's result, so it is not
+# part of the key, and an evolution run may resume on another backend.
+PLACEMENT_FIELDS = ("backend", "address", "workers", "job_timeout")
+# ``name`` labels, ``out`` locates and ``device`` places a job (a resume may move it to another device).
+_UNKEYED = ("name", "out", "device")
+_NO_RAY = "backend 'ray' needs Ray, the optional extra: pip install 'lere[ray]' (or use backend 'local')"
+
+
+def keyed_config(config: LereConfig) -> dict[str, Any]:
+    """``config`` as a plain dict without the placement fields: the part that decides a job's result."""
+    data = config_to_dict(config)
+    data["evolution"] = {k: v for k, v in data["evolution"].items() if k not in PLACEMENT_FIELDS}
+    return data
 
 
 @dataclass(frozen=True)
 class TrainJob:
-    """One candidate to train and evaluate (picklable; no live objects)."""
+    """One policy to train and evaluate (picklable; no live objects)."""
 
     name: str
+    """label in logs and results; two jobs differing only in name share their result"""
+    trainer: str
+    """``module:function`` taking the job and returning its outcome dict, imported in the worker"""
     reward_code: str
     config: LereConfig
     seed: int
-    out: str
-    """folder the trainer owns (checkpoints, evaluation records, result.json)"""
     episodes: int
     eval_episodes: int
     eval_seed: int
+    out: str
+    """folder the trainer owns (checkpoints, evaluation records, result.json)"""
     motion: str = "fm"
-    trainer: str = DEFAULT_TRAINER
-    """``module:function`` taking the job and returning the outcome dict"""
+    eval_motions: tuple[str, ...] = ()
+    """motion models the reproduction's trainer tests under (the evolution trainer tests under ``motion``)"""
     members: tuple[tuple[str, str, str], ...] = ()
     """(name, reward code, out) of every candidate of a shared-collection group job (else empty)"""
     device: str = "cpu"
@@ -72,8 +93,34 @@ class TrainJob:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
 
     @property
+    def key(self) -> str:
+        """Content hash of every field that decides the result (all but ``name``, ``out``, ``device``)."""
+        spec = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in _UNKEYED}
+        spec["config"] = keyed_config(self.config)
+        payload = json.dumps(spec, sort_keys=True, allow_nan=False)
+        return hashlib.sha256(payload.encode("utf-8")).hexdigest()[:16]
+
+    @property
     def result_path(self) -> Path:
         return Path(self.out) / "result.json"
+
+
+def stored_result(job: TrainJob, retry_failed: bool = False) -> dict[str, Any] | None:
+    """The result ``job`` left on disk, or None when it must run: none, another job's (its key differs),
+    or a failure and ``retry_failed``."""
+    if not job.result_path.is_file():
+        return None
+    result = json.loads(job.result_path.read_text(encoding="utf-8"))
+    if result.get("key") != job.key or (retry_failed and result.get("status") != "ok"):
+        return None
+    return result
+
+
+def save_result(job: TrainJob, result: Mapping[str, Any]) -> dict[str, Any]:
+    """Write ``result`` (stamped with the job's key) to ``result.json`` atomically; returns what was written."""
+    stamped = {**result, "key": job.key}
+    atomic_write_json(job.result_path, stamped)
+    return stamped
 
 
 def _resolve(path: str) -> Callable[[TrainJob], Mapping[str, Any]]:
@@ -82,11 +129,11 @@ def _resolve(path: str) -> Callable[[TrainJob], Mapping[str, Any]]:
 
 
 def _failed(job: TrainJob, status: str, error: str, started: float) -> dict[str, Any]:
-    return {"name": job.name, "status": status, "error": error, "wall_s": time.time() - started}
+    return {"name": job.name, "key": job.key, "status": status, "error": error, "wall_s": time.time() - started}
 
 
 def run_job(job: TrainJob) -> dict[str, Any]:
-    """Train one candidate in this process (one thread) and write ``result.json``; never raises."""
+    """Train one job in this process (one thread) and write ``result.json``; never raises."""
     started = time.time()
     # one thread per job: BLAS, OpenMP (torch reads OMP_NUM_THREADS when it is first imported) and numba;
     # a torch imported before this point (the Ray worker's own) is pinned explicitly
@@ -97,13 +144,11 @@ def run_job(job: TrainJob) -> dict[str, Any]:
             sys.modules["torch"].set_num_threads(1)
         outcome = dict(_resolve(job.trainer)(job))
         outcome.setdefault("status", "ok")
-        outcome.update(name=job.name, wall_s=time.time() - started)
+        outcome.update(name=job.name, key=job.key, wall_s=time.time() - started)
         json.dumps(outcome, allow_nan=False)  # a trainer bug must surface here, not in the parent
-    except Exception as exc:  # a failed candidate, reported with its traceback
+    except Exception as exc:  # a failed job, reported with its traceback
         outcome = _failed(job, "failed", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=8)}", started)
-    Path(job.out).mkdir(parents=True, exist_ok=True)
-    atomic_write_json(job.result_path, outcome)
-    return outcome
+    return save_result(job, outcome)
 
 
 def _child(job: TrainJob, conn: Any) -> None:
@@ -134,16 +179,24 @@ def _start_deaf_to_ctrl_c(proc: Any) -> None:
         signal.signal(signal.SIGINT, previous)
 
 
+def _check(workers: int, job_timeout: float | None) -> None:
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    if job_timeout is not None and not job_timeout > 0:
+        raise ValueError(f"job_timeout must be > 0 (or None: no limit), got {job_timeout}")
+
+
+def _overran(started: float, job_timeout: float | None) -> bool:
+    return job_timeout is not None and time.time() - started > job_timeout
+
+
 class LocalBackend:
-    """Spawned processes, at most ``workers`` at a time, each killed after ``job_timeout`` seconds."""
+    """Spawned processes, at most ``workers`` at a time, each killed after ``job_timeout`` seconds (None: never)."""
 
     name = "local"
 
-    def __init__(self, workers: int, job_timeout: float, poll_s: float = 0.2) -> None:
-        if workers < 1:
-            raise ValueError(f"workers must be >= 1, got {workers}")
-        if not job_timeout > 0:
-            raise ValueError(f"job_timeout must be > 0, got {job_timeout}")
+    def __init__(self, workers: int, job_timeout: float | None, poll_s: float = 0.2) -> None:
+        _check(workers, job_timeout)
         self.workers = workers
         self.job_timeout = job_timeout
         self.poll_s = poll_s
@@ -155,10 +208,9 @@ class LocalBackend:
         running: dict[int, tuple[Any, Any, float]] = {}
 
         def finish(i: int, result: dict[str, Any]) -> None:
+            if result["status"] != "ok":  # a worker that died or overran wrote nothing itself
+                result = save_result(jobs[i], result)
             results[i] = result
-            if not jobs[i].result_path.is_file() or result["status"] != "ok":
-                Path(jobs[i].out).mkdir(parents=True, exist_ok=True)
-                atomic_write_json(jobs[i].result_path, result)
             if on_done is not None:
                 on_done(jobs[i], result)
 
@@ -200,7 +252,7 @@ class LocalBackend:
                 elif not proc.is_alive():
                     proc.join()
                     result = _failed(jobs[i], "failed", f"worker died with exit code {proc.exitcode}", started)
-                elif time.time() - started > self.job_timeout:
+                elif _overran(started, self.job_timeout):
                     proc.terminate()
                     proc.join(5.0)
                     if proc.is_alive():
@@ -215,17 +267,16 @@ class LocalBackend:
 
 
 class RayBackend:
-    """Ray tasks (``num_cpus=1``), at most ``workers`` in flight, each cancelled after ``job_timeout``."""
+    """Ray tasks (``num_cpus=1``), at most ``workers`` in flight, each cancelled after ``job_timeout`` (None: never)."""
 
     name = "ray"
 
-    def __init__(self, workers: int, job_timeout: float, address: str = "") -> None:
+    def __init__(self, workers: int, job_timeout: float | None, address: str = "") -> None:
         try:
             import ray
         except ImportError as exc:
-            raise ValueError("backend 'ray' needs Ray: pip install 'lere[ray]'") from exc
-        if workers < 1:
-            raise ValueError(f"workers must be >= 1, got {workers}")
+            raise ValueError(_NO_RAY) from exc
+        _check(workers, job_timeout)
         self._ray = ray
         self.workers = workers
         self.job_timeout = job_timeout
@@ -261,24 +312,22 @@ class RayBackend:
                 i, job = pending.pop(0)
                 running[self._task.remote(job)] = (i, time.time())
             ready, _ = ray.wait(list(running), num_returns=1, timeout=0.5)
-            now = time.time()
             for ref in list(running):
                 i, started = running[ref]
                 if ref in ready:
                     try:
                         result = ray.get(ref, timeout=60)
-                    except Exception as exc:  # a crashed worker or task error: a failed candidate
+                    except Exception as exc:  # a crashed worker or task error: a failed job
                         result = _failed(jobs[i], "failed", f"{type(exc).__name__}: {exc}", started)
-                elif now - started > self.job_timeout:
+                elif _overran(started, self.job_timeout):
                     ray.cancel(ref, force=True)
                     result = _failed(jobs[i], "timeout", f"exceeded job_timeout={self.job_timeout:g} s", started)
                 else:
                     continue
                 del running[ref]
+                if result["status"] != "ok":  # written here too: a task on another node wrote on its disk
+                    result = save_result(jobs[i], result)
                 results[i] = result
-                if result["status"] != "ok":
-                    Path(jobs[i].out).mkdir(parents=True, exist_ok=True)
-                    atomic_write_json(jobs[i].result_path, result)
                 if on_done is not None:
                     on_done(jobs[i], result)
 
@@ -286,10 +335,37 @@ class RayBackend:
 BACKENDS: dict[str, Callable[..., Any]] = {"local": LocalBackend, "ray": RayBackend}
 
 
-def make_backend(name: str, workers: int, job_timeout: float, address: str = "") -> Any:
+def check_backend(name: str) -> None:
+    """Raise ValueError for an unknown backend or a missing Ray, before a run starts on work that would need it."""
+    if name not in BACKENDS:
+        raise ValueError(f"backend {name!r} is unknown; valid: {sorted(BACKENDS)}")
+    if name == "ray" and importlib.util.find_spec("ray") is None:
+        raise ValueError(_NO_RAY)
+
+
+def make_backend(name: str, workers: int, job_timeout: float | None, address: str = "") -> Any:
     """The backend called ``name`` ("local" or "ray")."""
     if name == "local":
         return LocalBackend(workers, job_timeout)
-    if name == "ray":
-        return RayBackend(workers, job_timeout, address)
-    raise ValueError(f"backend {name!r} is unknown; valid: {sorted(BACKENDS)}")
+    check_backend(name)
+    return RayBackend(workers, job_timeout, address)
+
+
+def run_jobs(jobs: Sequence[TrainJob], backend: str = "local", workers: int = 1, job_timeout: float | None = None,
+             address: str = "", on_done: OnDone | None = None, retry_failed: bool = False) -> list[dict[str, Any]]:
+    """The result of every job, in order: stored ones as they are, the others run on ``backend``.
+
+    Jobs with one ``out`` run once (the reproduction's experiments ask for some jobs several times).
+    ``on_done`` sees each job that ran as it finishes. A stored failure is final unless ``retry_failed``.
+    """
+    by_out: dict[str, TrainJob] = {}
+    for job in jobs:
+        other = by_out.setdefault(job.out, job)
+        if other.key != job.key:
+            raise ValueError(f"jobs {other.name!r} and {job.name!r} differ but share the folder {job.out!r}")
+    results = {out: stored_result(job, retry_failed) for out, job in by_out.items()}
+    todo = [job for out, job in by_out.items() if results[out] is None]
+    if todo:
+        ran = make_backend(backend, workers, job_timeout, address).run(todo, on_done)
+        results.update((job.out, result) for job, result in zip(todo, ran))
+    return [results[job.out] for job in jobs]
