@@ -40,7 +40,7 @@ def numpy_trainer(job):
     """A seeded draw: cheap to start (no torch), so the runner tests stay fast."""
     import numpy as np
 
-    return {"value": float(np.random.default_rng(job.seed).normal())}
+    return {"value": float(np.random.default_rng(job.seed).normal()), "pid": os.getpid()}
 
 
 def raising_trainer(job):
@@ -110,6 +110,7 @@ def test_two_workers_give_the_results_of_one(tmp_path):
     one = run_jobs([job(tmp_path / "one", f"j{s}", "numpy_trainer", seed=s) for s in (1, 2, 3)], "local", workers=1)
     two = run_jobs([job(tmp_path / "two", f"j{s}", "numpy_trainer", seed=s) for s in (1, 2, 3)], "local", workers=2)
     assert [r["value"] for r in one] == [r["value"] for r in two] and len({r["value"] for r in one}) == 3
+    assert len({r["pid"] for r in one}) == 1 and len({r["pid"] for r in two}) <= 2  # workers are kept
     assert [r["key"] for r in one] == [r["key"] for r in two]  # the folder is no part of the key
 
 

@@ -8,8 +8,8 @@ parses stdout. :func:`run_jobs` returns the stored result of every job whose ``r
 its key (a resumed run redoes nothing finished) and runs the rest on a backend. A worker that dies,
 raises or overruns ``job_timeout`` yields a failed result (``status`` "failed" / "timeout"), never a hang.
 
-* ``local``: ``multiprocessing`` with the spawn start method, one process per job, at most ``workers``
-  at once, one torch / BLAS thread each.
+* ``local``: ``multiprocessing`` with the spawn start method, at most ``workers`` worker processes, each
+  kept for job after job, one torch / BLAS thread each.
 * ``ray``: Ray tasks (``num_cpus=1``, no automatic retries) on a local Ray or the cluster at
   ``address``; the optional ``[ray]`` extra.
 
@@ -19,6 +19,7 @@ either backend and with any number of workers.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import importlib
@@ -151,14 +152,16 @@ def run_job(job: TrainJob) -> dict[str, Any]:
     return save_result(job, outcome)
 
 
-def _child(job: TrainJob, conn: Any) -> None:
+def _serve(conn: Any) -> None:
+    """A worker process: runs the jobs it is sent, one at a time, until it is sent None."""
     from tqdm import tqdm
 
     # terminate() kills a worker without Python's shutdown, so a multiprocessing lock it made would stay
     # registered with the resource tracker, which then warns of a leak; tqdm makes one for its bars unless
     # given a lock (a thread lock is enough: a worker's bars are its own)
     tqdm.set_lock(threading.RLock())
-    conn.send(run_job(job))
+    while (job := conn.recv()) is not None:
+        conn.send(run_job(job))
     conn.close()
 
 
@@ -190,8 +193,34 @@ def _overran(started: float, job_timeout: float | None) -> bool:
     return job_timeout is not None and time.time() - started > job_timeout
 
 
+class _Worker:
+    """A spawned worker process, its end of the pipe and the job it runs (index into the run's jobs)."""
+
+    def __init__(self, ctx: Any) -> None:
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_serve, args=(child,), name="lere-job-worker", daemon=False)
+        _start_deaf_to_ctrl_c(self.proc)
+        child.close()
+        self.job: int | None = None
+        self.started = 0.0
+
+    def give(self, i: int, job: TrainJob) -> None:
+        self.job, self.started = i, time.time()
+        self.conn.send(job)
+
+    def kill(self) -> None:
+        self.proc.terminate()
+        self.proc.join(5.0)
+        if self.proc.is_alive():
+            self.proc.kill()
+            self.proc.join()
+        self.conn.close()
+
+
 class LocalBackend:
-    """Spawned processes, at most ``workers`` at a time, each killed after ``job_timeout`` seconds (None: never)."""
+    """Spawned worker processes, at most ``workers``, each running one job at a time; a worker is started once
+    and kept for the next job (the imports and compiled kernels are its start-up cost), and killed (a new one
+    takes its place) when its job overruns ``job_timeout`` seconds (None: never)."""
 
     name = "local"
 
@@ -204,66 +233,60 @@ class LocalBackend:
     def run(self, jobs: Sequence[TrainJob], on_done: OnDone | None = None) -> list[dict[str, Any]]:
         ctx = mp.get_context("spawn")
         results: dict[int, dict[str, Any]] = {}
-        pending = list(enumerate(jobs))
-        running: dict[int, tuple[Any, Any, float]] = {}
-
-        def finish(i: int, result: dict[str, Any]) -> None:
-            if result["status"] != "ok":  # a worker that died or overran wrote nothing itself
-                result = save_result(jobs[i], result)
-            results[i] = result
-            if on_done is not None:
-                on_done(jobs[i], result)
-
+        pending = list(range(len(jobs)))
+        pool: list[_Worker] = []
         try:
-            self._loop(ctx, jobs, pending, running, finish)
+            while pending or any(w.job is not None for w in pool):
+                idle = [w for w in pool if w.job is None]
+                while pending and (idle or len(pool) < self.workers):
+                    worker = idle.pop() if idle else _Worker(ctx)
+                    if worker not in pool:
+                        pool.append(worker)
+                    i = pending.pop(0)
+                    worker.give(i, jobs[i])
+                busy = [w for w in pool if w.job is not None]
+                wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=self.poll_s)
+                for worker in busy:
+                    i, result = worker.job, self._poll(worker, jobs[worker.job])
+                    if result is None:
+                        continue
+                    if worker.conn.closed:  # it died or was killed: a new one takes the next job
+                        pool.remove(worker)
+                    worker.job = None
+                    if result["status"] != "ok":  # a worker that died or overran wrote nothing itself
+                        result = save_result(jobs[i], result)
+                    results[i] = result
+                    if on_done is not None:
+                        on_done(jobs[i], result)
+            for worker in pool:
+                with contextlib.suppress(OSError):  # one that died while idle has nothing to stop
+                    worker.conn.send(None)
+            for worker in pool:
+                worker.proc.join(5.0)
+                worker.kill()  # a worker past its join (stuck at exit) is not waited for
         except BaseException:  # Ctrl-C or a bug in the parent: no worker may outlive it
-            for proc, _, _ in running.values():
-                proc.terminate()
-            for proc, _, _ in running.values():
-                proc.join(5.0)
-                if proc.is_alive():
-                    proc.kill()
-                    proc.join()
+            for worker in pool:
+                worker.proc.terminate()
+            for worker in pool:
+                worker.kill()
             raise
         return [results[i] for i in range(len(jobs))]
 
-    def _loop(self, ctx: Any, jobs: Sequence[TrainJob], pending: list[tuple[int, TrainJob]],
-              running: dict[int, tuple[Any, Any, float]], finish: Callable[[int, dict[str, Any]], None]) -> None:
-        while pending or running:
-            while pending and len(running) < self.workers:
-                i, job = pending.pop(0)
-                recv, send = ctx.Pipe(duplex=False)
-                proc = ctx.Process(target=_child, args=(job, send), name=f"lere-train-{job.name}", daemon=False)
-                _start_deaf_to_ctrl_c(proc)
-                send.close()
-                running[i] = (proc, recv, time.time())
-            wait([r for _, r, _ in running.values()] + [p.sentinel for p, _, _ in running.values()],
-                 timeout=self.poll_s)
-            for i in list(running):
-                proc, recv, started = running[i]
-                result = None
-                if recv.poll():
-                    try:
-                        result = recv.recv()
-                    except EOFError:
-                        result = None
-                if result is not None:
-                    proc.join()
-                elif not proc.is_alive():
-                    proc.join()
-                    result = _failed(jobs[i], "failed", f"worker died with exit code {proc.exitcode}", started)
-                elif _overran(started, self.job_timeout):
-                    proc.terminate()
-                    proc.join(5.0)
-                    if proc.is_alive():
-                        proc.kill()
-                        proc.join()
-                    result = _failed(jobs[i], "timeout", f"exceeded job_timeout={self.job_timeout:g} s", started)
-                else:
-                    continue
-                recv.close()
-                del running[i]
-                finish(i, result)
+    def _poll(self, worker: _Worker, job: TrainJob) -> dict[str, Any] | None:
+        """The finished job's result, a failed one if the worker died or overran (then killed), else None."""
+        if worker.conn.poll():
+            try:
+                return worker.conn.recv()
+            except EOFError:
+                pass  # the worker died: its exit code below
+        if not worker.proc.is_alive():
+            worker.proc.join()
+            worker.conn.close()
+            return _failed(job, "failed", f"worker died with exit code {worker.proc.exitcode}", worker.started)
+        if _overran(worker.started, self.job_timeout):
+            worker.kill()
+            return _failed(job, "timeout", f"exceeded job_timeout={self.job_timeout:g} s", worker.started)
+        return None
 
 
 class RayBackend:
