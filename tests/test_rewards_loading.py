@@ -175,6 +175,14 @@ def test_fenced_markdown_is_extracted() -> None:
     assert load_reward(text).weights["local"]["share"] == 2.0
 
 
+def test_fences_are_lines_of_their_own_and_an_open_block_is_reported() -> None:
+    from lere.rewards.screening import fenced_blocks
+
+    text = "Plan:\n```python\nx = 1\n```\n  ```\ny = '```'\n  ```\n```py title\nz = 3"
+    assert fenced_blocks(text) == ([("python", "x = 1\n"), ("", "y = '```'\n")], "py")
+    assert fenced_blocks("no fences") == ([], None)
+
+
 def test_custom_check_records_of_another_size() -> None:
     records = synthetic_records(3, n_uavs=3, n_ues=5, seed=8)
     reward = load_reward(GOOD, check_records=records)

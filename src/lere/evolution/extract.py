@@ -10,16 +10,14 @@ Deeper checks (allowed imports, weights, running it on records) are the reward l
 from __future__ import annotations
 
 import ast
-import re
 from dataclasses import dataclass
 
 from lere.rewards.module import RewardModule, parse_reward_module
+from lere.rewards.screening import PYTHON_TAGS, fenced_blocks
 
 __all__ = ["Extraction", "extract_reward_code", "REQUIRED_FUNCTIONS"]
 
 REQUIRED_FUNCTIONS: tuple[str, ...] = ("global_terms", "local_terms")
-
-_FENCE = re.compile(r"^[ \t]*```[ \t]*([A-Za-z0-9_+-]*)[^\n]*$", re.MULTILINE)
 
 
 @dataclass(frozen=True)
@@ -35,21 +33,6 @@ class Extraction:
     @property
     def ok(self) -> bool:
         return self.code is not None
-
-
-def _blocks(reply: str) -> tuple[list[str], bool]:
-    """Python blocks of ``reply`` in order and whether a block was left unclosed."""
-    blocks: list[str] = []
-    fences = list(_FENCE.finditer(reply))
-    i = 0
-    while i < len(fences):
-        lang = fences[i].group(1).lower()
-        if i + 1 >= len(fences):
-            return blocks, lang in ("python", "py", "python3")
-        if lang in ("python", "py", "python3"):
-            blocks.append(reply[fences[i].end() + 1:fences[i + 1].start()])
-        i += 2
-    return blocks, False
 
 
 def _interface_problem(module: RewardModule) -> str | None:
@@ -73,7 +56,9 @@ def extract_reward_code(reply: str, finish_reason: str | None = None) -> Extract
     """The reward module in ``reply`` (see the module docstring for the rules)."""
     if not isinstance(reply, str):
         raise ValueError(f"reply must be a string, got {type(reply).__name__}")
-    blocks, unclosed = _blocks(reply)
+    fenced, open_tag = fenced_blocks(reply)
+    blocks = [body for tag, body in fenced if tag in PYTHON_TAGS]
+    unclosed = open_tag in PYTHON_TAGS
     if finish_reason == "length":
         return Extraction(None, "truncated", "the reply hit the completion-token limit (finish_reason=length)",
                           len(blocks))

@@ -31,8 +31,8 @@ import numpy as np
 
 from lere.rewards.module import parse_reward_module
 
-__all__ = ["RewardRejected", "STAGES", "ScreenedCode", "extract_code", "screen_static", "exec_restricted",
-           "check_terms", "check_accumulation", "MAX_CODE_CHARS", "MAX_TERMS", "MAX_WEIGHT", "RETURN_STEPS"]
+__all__ = ["RewardRejected", "STAGES", "ScreenedCode", "extract_code", "fenced_blocks", "PYTHON_TAGS", "screen_static",
+           "exec_restricted", "check_terms", "check_accumulation", "MAX_CODE_CHARS", "MAX_TERMS", "MAX_WEIGHT", "RETURN_STEPS"]
 
 STAGES = ("extract", "syntax", "static", "weights", "signature", "runtime", "timeout", "memory", "output")
 MAX_CODE_CHARS = 50_000
@@ -85,7 +85,9 @@ _SAFE_BUILTINS = (
     "IndexError", "KeyError", "LookupError", "OverflowError", "RuntimeError", "TypeError", "ValueError",
     "ZeroDivisionError", "True", "False", "None",
 )
-_FENCE = re.compile(r"```[ \t]*([A-Za-z0-9_+-]*)[ \t]*\n(.*?)```", re.DOTALL)
+# A fence is a line of its own (indent allowed): ``` and the language tag; the rest of the line is ignored.
+_FENCE = re.compile(r"^[ \t]*```[ \t]*([A-Za-z0-9_+-]*)[^\n]*$", re.MULTILINE)
+PYTHON_TAGS: tuple[str, ...] = ("python", "py", "python3")
 
 
 class RewardRejected(ValueError):
@@ -112,12 +114,21 @@ class ScreenedCode:
     weights: dict[str, dict[str, float]]
 
 
+def fenced_blocks(text: str) -> tuple[list[tuple[str, str]], str | None]:
+    """The fenced code blocks of ``text`` in order, as (language tag in lower case, body), and the tag of a
+    last block left unclosed (None when every block is closed)."""
+    fences = list(_FENCE.finditer(text))
+    blocks = [(fences[i].group(1).lower(), text[fences[i].end() + 1:fences[i + 1].start()])
+              for i in range(0, len(fences) - 1, 2)]
+    return blocks, fences[-1].group(1).lower() if len(fences) % 2 else None
+
+
 def extract_code(text: Any) -> str:
-    """The code of ``text``: the text itself, or the body of its single fenced python block."""
+    """The code of ``text``: the text itself, or the body of its single fenced python (or untagged) block."""
     if not isinstance(text, str):
         raise RewardRejected("extract", f"reward code must be a string, got {type(text).__name__}")
     if "```" in text:
-        blocks = [body for lang, body in _FENCE.findall(text) if lang.lower() in ("", "python", "python3", "py")]
+        blocks = [body for tag, body in fenced_blocks(text)[0] if tag in ("", *PYTHON_TAGS)]
         if len(blocks) != 1:
             raise RewardRejected("extract", f"expected exactly one fenced python code block, found {len(blocks)}")
         text = blocks[0]
