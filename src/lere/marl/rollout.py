@@ -46,6 +46,25 @@ class Rollout:
     env_seconds: float
 
 
+def _steps(env: Any, act: Callable[[np.ndarray], np.ndarray], obs: np.ndarray,
+           record: Callable[[int, np.ndarray, np.ndarray, tuple[Any, ...]], bool]) -> tuple[int, float]:
+    """The loop both episode runners share: ``act(obs)``, step, ``record(t, obs, actions, step result)``
+    (which says whether the episode ended), until it ends. Returns the slot count and the time spent in
+    ``env.step_arrays``."""
+    env_seconds = 0.0
+    t = 0
+    done = False
+    while not done:
+        actions = act(obs)
+        t0 = time.perf_counter()
+        result = env.step_arrays(actions)
+        env_seconds += time.perf_counter() - t0
+        done = record(t, obs, actions, result)
+        obs = result[0]
+        t += 1
+    return t, env_seconds
+
+
 def run_episode(env: Any, act: Callable[[np.ndarray], np.ndarray], seed: int | None = None,
                 on_step: Callable[[Transition], Any] | None = None,
                 on_reset: Callable[[Any], Any] | None = None) -> Rollout:
@@ -54,19 +73,15 @@ def run_episode(env: Any, act: Callable[[np.ndarray], np.ndarray], seed: int | N
     obs = env.reset_arrays(seed=seed)
     if on_reset is not None:
         on_reset(env)
-    env_seconds = 0.0
-    t = 0
-    done = False
-    while not done:
-        actions = act(obs)
-        t0 = time.perf_counter()
-        next_obs, rewards, done, info = env.step_arrays(actions)
-        env_seconds += time.perf_counter() - t0
+
+    def record(t: int, obs: np.ndarray, actions: np.ndarray, result: tuple[Any, ...]) -> bool:
+        next_obs, rewards, done, info = result
         if on_step is not None:
             on_step(Transition(t, obs, actions, rewards, next_obs, done, info))
-        obs = next_obs
-        t += 1
-    return Rollout(slots=t, metrics=env.episode_metrics(), env_seconds=env_seconds)
+        return done
+
+    slots, env_seconds = _steps(env, act, obs, record)
+    return Rollout(slots=slots, metrics=env.episode_metrics(), env_seconds=env_seconds)
 
 
 def run_episodes_batched(vec: Any, act: Callable[[np.ndarray], np.ndarray], seeds: Sequence[int | None] | None,
@@ -79,21 +94,16 @@ def run_episodes_batched(vec: Any, act: Callable[[np.ndarray], np.ndarray], seed
     obs = vec.reset_arrays(seeds)
     if on_reset is not None:
         on_reset(vec)
-    env_seconds = 0.0
-    t = 0
-    done = False
-    while not done:
-        actions = act(obs)
-        t0 = time.perf_counter()
-        next_obs, rewards, dones, infos = vec.step_arrays(actions)
-        env_seconds += time.perf_counter() - t0
+
+    def record(t: int, obs: np.ndarray, actions: np.ndarray, result: tuple[Any, ...]) -> bool:
+        next_obs, rewards, dones, infos = result
         if on_step is not None:
             for e in range(vec.num_envs):
                 on_step(e, Transition(t, obs[e], actions[e], rewards[e], next_obs[e], bool(dones[e]), infos[e]))
-        obs = next_obs
-        done = bool(dones.all())  # truncation after T slots: all sub-episodes end together
-        t += 1
-    return [Rollout(slots=t, metrics=m, env_seconds=env_seconds / vec.num_envs) for m in vec.episode_metrics()]
+        return bool(dones.all())  # truncation after T slots: all sub-episodes end together
+
+    slots, env_seconds = _steps(vec, act, obs, record)
+    return [Rollout(slots=slots, metrics=m, env_seconds=env_seconds / vec.num_envs) for m in vec.episode_metrics()]
 
 
 def run_policy_episode(env: Any, policy: Any, seed: int | None = None,
