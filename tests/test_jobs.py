@@ -188,6 +188,18 @@ def test_backend_argument_errors(monkeypatch):
         check_backend("ray")
 
 
+def test_reproduce_on_ray_without_ray_names_the_extra(tmp_path, monkeypatch, capsys):
+    import importlib.util
+
+    from lere.cli import main
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "ray" else real(name, *a))
+    out = tmp_path / "r"
+    assert main(["reproduce", "--preset", "smoke", "--backend", "ray", "--out", str(out), "--no-progress"]) == 2
+    assert "pip install 'lere[ray]'" in capsys.readouterr().err and not out.exists()  # before any work
+
+
 @pytest.mark.slow  # starting Ray takes ~15 s and the jobs train for real; run with -m slow
 def test_ray_gives_the_numbers_of_local(tmp_path):
     ray = pytest.importorskip("ray", reason="the [ray] extra is not installed: pip install 'lere[ray]'")

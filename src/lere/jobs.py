@@ -239,11 +239,11 @@ class LocalBackend:
             while pending or any(w.job is not None for w in pool):
                 idle = [w for w in pool if w.job is None]
                 while pending and (idle or len(pool) < self.workers):
-                    worker = idle.pop() if idle else _Worker(ctx)
-                    if worker not in pool:
-                        pool.append(worker)
+                    if not idle:
+                        pool.append(_Worker(ctx))
+                        idle.append(pool[-1])
                     i = pending.pop(0)
-                    worker.give(i, jobs[i])
+                    idle.pop().give(i, jobs[i])
                 busy = [w for w in pool if w.job is not None]
                 wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=self.poll_s)
                 for worker in busy:
@@ -277,8 +277,8 @@ class LocalBackend:
         if worker.conn.poll():
             try:
                 return worker.conn.recv()
-            except EOFError:
-                pass  # the worker died: its exit code below
+            except (EOFError, ConnectionResetError):
+                pass  # the worker died (a socket pipe may say so by a reset): its exit code below
         if not worker.proc.is_alive():
             worker.proc.join()
             worker.conn.close()
