@@ -26,6 +26,7 @@ import numpy as np
 from scipy.optimize import differential_evolution
 
 from lere.baselines.kmeans_ppa import ppa_mean_se
+from lere.config import ScenarioConfig
 from lere.experiments.core import METHOD_REWARDS, ExperimentOutput, ReproContext, Table
 from lere.experiments.convergence import main_jobs
 
@@ -94,7 +95,7 @@ def search_layout(ctx: ReproContext, seed: int) -> tuple[np.ndarray, float, floa
     return best, best_score, baseline, evaluations
 
 
-def static_search(scenario, ue_positions: np.ndarray, start: np.ndarray, bounds: list[tuple[float, float]],
+def static_search(scenario: ScenarioConfig, ue_positions: np.ndarray, start: np.ndarray, bounds: list[tuple[float, float]],
                   generations: int, seed: int) -> tuple[np.ndarray, float]:
     """(targets (M,3), their static score): differential evolution of the M target positions from
     ``start`` (M,3), each candidate scored by :func:`ppa_mean_se` with the UAVs at the targets

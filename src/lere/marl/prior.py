@@ -167,18 +167,18 @@ class ObservationPrior:
         if self.altitude_candidates is None:
             return torch.full((*lead, 1), self.z_target, dtype=ue.dtype)
         ue_xy = ue[..., :2].detach().reshape(-1, self.n_ues, 2).to("cpu", torch.float64).numpy()
-        cen = centres.detach().reshape(-1, self.n_uavs, 2).to("cpu", torch.float64).numpy()
         origin = ue_xy.mean(axis=1, keepdims=True)
-        ue_c, cen_c = ue_xy - origin, cen - origin
+        ue_c = ue_xy - origin
         ue_c = np.take_along_axis(ue_c, np.argsort(ue_c[..., 0], axis=1)[..., None], axis=1)
-        cen_c = np.take_along_axis(cen_c, np.argsort(cen_c[..., 0], axis=1)[..., None], axis=1)
         # Observations are float32: rounding to 0.1 m makes every agent's view of a layout one key.
         keys = np.round(ue_c, 1)
         out = np.empty(ue_xy.shape[0])
         for i in range(ue_xy.shape[0]):
             key = keys[i].tobytes()
             if key not in self._altitude_memo:
-                self._altitude_memo[key] = self._search_altitude(ue_c[i], cen_c[i])
+                # the centres are needed only to search a layout not seen before
+                cen = centres.detach().reshape(-1, self.n_uavs, 2)[i].to("cpu", torch.float64).numpy() - origin[i]
+                self._altitude_memo[key] = self._search_altitude(ue_c[i], cen[np.argsort(cen[:, 0])])
                 if len(self._altitude_memo) > ALTITUDE_CACHE_SIZE:
                     self._altitude_memo.popitem(last=False)
             self._altitude_memo.move_to_end(key)
