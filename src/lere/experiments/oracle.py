@@ -95,8 +95,8 @@ def search_layout(ctx: ReproContext, seed: int) -> tuple[np.ndarray, float, floa
     return best, best_score, baseline, evaluations
 
 
-def static_search(scenario: ScenarioConfig, ue_positions: np.ndarray, start: np.ndarray, bounds: list[tuple[float, float]],
-                  generations: int, seed: int) -> tuple[np.ndarray, float]:
+def static_search(scenario: ScenarioConfig, ue_positions: np.ndarray, start: np.ndarray,
+                  bounds: list[tuple[float, float]], generations: int, seed: int) -> tuple[np.ndarray, float]:
     """(targets (M,3), their static score): differential evolution of the M target positions from
     ``start`` (M,3), each candidate scored by :func:`ppa_mean_se` with the UAVs at the targets
     (:data:`STATIC_REALIZATIONS` draws, one generator seed for every candidate); a generation is one
@@ -162,7 +162,8 @@ def run(ctx: ReproContext) -> ExperimentOutput:
     out.notes.append(f"Search: scipy differential evolution, first {ctx.preset.oracle_static_generations} "
                      f"generations (popsize 15 per dimension) scored by the static SE at the targets from the "
                      f"K-means-PPA targets, then {ctx.preset.oracle_generations} FM-scored generations (popsize 2 "
-                     f"per dimension) from the static winner; {np.mean(seconds):.1f} s per layout. The search scores candidates with {ctx.preset.realizations} Monte Carlo realizations "
+                     f"per dimension) from the static winner; {np.mean(seconds):.1f} s per layout. "
+                     f"The search scores candidates with {ctx.preset.realizations} Monte Carlo realizations "
                      "per slot and the same disturbance stream for every candidate of a layout; its winner and "
                      "every policy are then tested the same way (evaluation realizations).")
     return out
