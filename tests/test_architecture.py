@@ -15,18 +15,16 @@ LAYERS: dict[str, int] = {
     "config": 1, "config_base": 1, "config_scenario": 1, "presets": 1,
     # jobs imports only io and config: it hashes a job's config and imports its trainer by name in the worker,
     # so evolution and experiments (above) share one runner without it depending on them
-    "flight": 2, "radio": 2, "jobs": 2,
-    "env": 3,
-    "rewards": 4, "baselines": 4,
-    "marl": 5,
-    "evolution": 6,
-    "experiments": 7,
-    "cli": 8, "__main__": 8,
+    "flight": 2, "radio": 2, "jobs": 2, "record": 2,
+    # a reward is a function of the step record alone, so rewards sit below the env that fills the record
+    "rewards": 3,
+    "env": 4,
+    "baselines": 5,
+    "marl": 6,
+    "evolution": 7,
+    "experiments": 8,
+    "cli": 9, "__main__": 9,
 }
-
-# The one upward import left, tracked by issue 11 ("the reward outside the env"): UavCellFreeEnv() without a
-# reward defaults to lere_opt, imported lazily from lere.rewards.
-KNOWN_UPWARD = {("lere.env.uav_env", "lere.rewards")}
 
 
 def _modules() -> dict[str, Path]:
@@ -74,7 +72,7 @@ def test_every_module_has_a_layer():
 def test_no_upward_import():
     upward = sorted((a, b) for a, targets in _graph().items() for b in targets
                     if _layer(a) is not None and _layer(b) is not None and _layer(b) > _layer(a))
-    assert set(upward) == KNOWN_UPWARD, f"upward imports: {sorted(set(upward) - KNOWN_UPWARD)}"
+    assert not upward, f"upward imports: {upward}"
 
 
 def test_no_import_circle():

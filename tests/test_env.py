@@ -12,7 +12,7 @@ from pettingzoo.test import parallel_api_test
 
 from lere.config import FlightParams, RadioParams, ScenarioConfig
 from lere.env import EpisodeRecord, StepRecord, UavCellFreeEnv, observation_dim, observation_layout
-from lere.env.record import STEP_ARRAY_FIELDS
+from lere.record import STEP_ARRAY_FIELDS
 
 
 class MeanSeReward:

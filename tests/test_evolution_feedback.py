@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from lere.env.record import EpisodeRecord
+from lere.record import EpisodeRecord
 from lere.evolution.feedback import PER_HIGH, episode_summary, eureka_reflection, macro_feedback, micro_feedback
 from lere.evolution.history import HistoryContext, RoundEntry
 from lere.rewards import load_reward, synthetic_records

@@ -37,43 +37,36 @@ POLICY_CHOICES = ("hover", "random", "hover+noise")
 def _episodes(policy, reward, sc, motion, seeds, realizations, keep_records=False):
     """Run ``policy`` on the test seeds: S_ep, PER_ep, per-episode reward statistics (torch-free, fast)."""
     from lere.env import UavCellFreeEnv
+    from lere.rewards import EpisodeTermStats
 
     env = UavCellFreeEnv(sc, motion=motion, reward=reward, realizations=realizations, keep_records=keep_records)
     rows, records = [], []
     for s in seeds:
         obs = env.reset_arrays(seed=s)
         policy.reset(env)
-        totals, sums, done = np.zeros(env.n_agents), {}, False
+        stats, done = EpisodeTermStats(env.n_agents), False
         while not done:
             obs, r, done, info = env.step_arrays(policy.act(obs, env))
-            totals += r
-            b = info["reward_terms"]
-            for kind, terms in (("global", b.global_terms), ("local", b.local_terms)):
-                for k, v in terms.items():
-                    sums[f"{kind}/{k}"] = sums.get(f"{kind}/{k}", 0.0) + np.broadcast_to(v, (env.n_agents,))
-        row = {**env.episode_metrics(), "return": float(totals.mean()), "return_var": float(totals.var())}
-        for key, total in sums.items():
-            per_agent = total / sc.episode_length
-            row[f"{key}/mean"], row[f"{key}/var"] = float(per_agent.mean()), float(per_agent.var())
-        rows.append(row)
+            stats.add(r, info["reward_terms"], info["record"])
+        rows.append({**env.episode_metrics(), "terms": stats.summary()})
         if keep_records:
             records.append(env.episode_record())
     return rows, records
 
 
-def _eval_row(rows, episode):
-    keys = [k for k in rows[0] if k.startswith(("global/", "local/")) or k == "return_var"]
-    return {"episode": episode, "S_ep_mean": float(np.mean([r["S_ep"] for r in rows])),
-            "PER_ep_mean": float(np.mean([r["PER_ep"] for r in rows])),
-            "return_mean": float(np.mean([r["return"] for r in rows])),
-            **{k: float(np.mean([r[k] for r in rows])) for k in keys}}
+def _evaluation(rows, episode, weights):
+    from lere.evolution.feedback import feedback_entry
+    from lere.rewards import TermStatistics
+
+    return feedback_entry(TermStatistics.average([r["terms"] for r in rows]), weights, episode=episode,
+                          s_ep=float(np.mean([r["S_ep"] for r in rows])),
+                          per_ep=float(np.mean([r["PER_ep"] for r in rows])))
 
 
 def selection_trainer(job):
     """Reward-driven choice among reference policies (not MADDPG), in the trainer's outcome schema."""
     from lere.baselines import make_policy
     from lere.evolution.bank import NoisyPolicy
-    from lere.evolution.training import DiagnosticReward, evaluation_entry
     from lere.rewards import load_reward
 
     def policy(name):
@@ -82,16 +75,15 @@ def selection_trainer(job):
         return make_policy(name, seed=job.seed)
 
     reward = load_reward(job.reward_code, name=job.name)
-    diag = DiagnosticReward(reward)
     sc = job.config.scenario
     best, evaluations, history = None, [], []
     for k, name in enumerate(POLICY_CHOICES):
-        rows, _ = _episodes(policy(name), diag, sc, job.motion, (job.seed + 77,), sc.radio.realizations)
-        history.append({"episode": k + 1, "S_ep": rows[0]["S_ep"], "PER_ep": rows[0]["PER_ep"],
-                        "return": rows[0]["return"]})
-        if best is None or rows[0]["return"] > best[0]:
-            best = (rows[0]["return"], name, rows)
-        evaluations.append(evaluation_entry(_eval_row(best[2], k + 1), reward.weights))
+        rows, _ = _episodes(policy(name), reward, sc, job.motion, (job.seed + 77,), sc.radio.realizations)
+        ret = rows[0]["terms"].cooperative_return
+        history.append({"episode": k + 1, "S_ep": rows[0]["S_ep"], "PER_ep": rows[0]["PER_ep"], "return": ret})
+        if best is None or ret > best[0]:
+            best = (ret, name, rows)
+        evaluations.append(_evaluation(best[2], k + 1, reward.weights))
     seeds = tuple(range(job.eval_seed, job.eval_seed + job.eval_episodes))
     rows, records = _episodes(policy(best[1]), reward, sc, job.motion, seeds, sc.radio.eval_realizations, True)
     paths = []

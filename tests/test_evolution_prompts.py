@@ -63,7 +63,7 @@ def test_system_message_is_generated_from_the_code():
     text = system_message(sc, "fm")
     assert not LEFTOVER.search(text)
     # every StepRecord field and every ctx.c component, with the docstrings from the source
-    from lere.env.record import StepRecord
+    from lere.record import StepRecord
     import dataclasses
 
     fields = [f.name for f in dataclasses.fields(StepRecord)]

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from lere.env.record import EpisodeRecord
+from lere.record import EpisodeRecord
 from lere.evolution.feedback import logic_feedback
 from lere.evolution.rlac import EpisodeBank, component_contributions, rlac_check, screen_candidate
 from lere.rewards import get_reward, load_reward, synthetic_records

@@ -28,7 +28,7 @@ def assert_same_results(a, b):
     for name in ("S_ep", "PER_ep", "returns", "closest_pair"):
         np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0.0, atol=1e-12, err_msg=name)
     assert a.seeds == b.seeds
-    for ta, tb in zip(a.terms, b.terms, strict=True):
+    for ta, tb in zip((t.to_row() for t in a.terms), (t.to_row() for t in b.terms), strict=True):
         assert ta.keys() == tb.keys()
         for key in ta:
             assert ta[key] == pytest.approx(tb[key], abs=1e-12), key

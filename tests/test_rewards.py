@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lere.env.record import EpisodeRecord, StepRecord
+from lere.record import EpisodeRecord, StepRecord
 from lere.rewards import (
     COMPONENT_NAMES,
     NAMED_REWARDS,

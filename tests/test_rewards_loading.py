@@ -229,7 +229,7 @@ def test_no_module_outside_numpy_is_reachable_through_allowed_attributes() -> No
 def test_every_context_name_is_allowed() -> None:
     import dataclasses
 
-    from lere.env.record import StepRecord
+    from lere.record import StepRecord
     from lere.rewards import COMPONENT_NAMES
     from lere.rewards.screening import FORBIDDEN_ATTRS
 

@@ -11,24 +11,16 @@ observations, step records and the policy protocol.
     obs = vec.reset_arrays(seeds=[0, 1, 2, 3])      # (E, M, O)
     obs, rewards, done, infos = vec.step_arrays(actions)  # actions (E, M, 3+K); rewards (E, M), done (E,)
 
-The environment (numba, pettingzoo) is imported on first use, so ``lere.env.record`` stays light for
-the reward library and its screening child processes.
+The env is physics and radio: ``step_record`` returns the observations and the slot's
+:class:`~lere.record.StepRecord`; the reward (a function of that record) is applied by the PettingZoo face
+(``step`` / ``step_arrays``, with the env's ``reward``) or by the caller (:mod:`lere.marl.rollout`).
 """
 
-from importlib import import_module
-from typing import Any
-
-from lere.env.record import EpisodeRecord, StepRecord
+from lere.env.observation import observation_dim, observation_layout
+from lere.env.policy import Policy
+from lere.env.uav_env import MOTIONS, UavCellFreeEnv
+from lere.env.vec_env import UavCellFreeVecEnv
+from lere.record import EpisodeRecord, StepRecord
 
 __all__ = ["UavCellFreeEnv", "UavCellFreeVecEnv", "StepRecord", "EpisodeRecord", "Policy", "MOTIONS",
            "observation_layout", "observation_dim"]
-
-_LAZY = {"UavCellFreeEnv": "lere.env.uav_env", "UavCellFreeVecEnv": "lere.env.vec_env", "MOTIONS": "lere.env.uav_env",
-         "Policy": "lere.env.policy", "observation_layout": "lere.env.observation",
-         "observation_dim": "lere.env.observation"}
-
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'lere.env' has no attribute {name!r}")

@@ -3,8 +3,11 @@
 One slot: every agent's action is mapped to a target position and a power allocation
 (:mod:`lere.env.actions`), the UAVs execute their targets (FM: Algorithm 1 over T_f; IM: hovering at
 the target), the channel statistics and the UatF downlink terms are computed at the realized
-positions, the step record is filled and handed to the injected reward object, and the next
-observations (:mod:`lere.env.observation`) are built. Episodes end by truncation after T slots.
+positions, the step record (:class:`lere.record.StepRecord`) is filled and the next observations
+(:mod:`lere.env.observation`) are built: that is :meth:`UavCellFreeEnv.step_record`, physics and radio
+only. The reward, a pure function of the step record, is applied on top of it: by the PettingZoo face
+(``step`` / ``step_arrays`` score the record with the env's ``reward``) or by the caller
+(:mod:`lere.marl.rollout` scores with the reward it is given). Episodes end by truncation after T slots.
 
 Randomness: one ``numpy.random.SeedSequence`` per env, rebuilt from the seed in ``reset``; each
 episode spawns a child that spawns four independent streams (UEs, initial UAV state, flight
@@ -41,12 +44,13 @@ from pettingzoo import ParallelEnv
 from lere.config import ScenarioConfig
 from lere.env.actions import check_actions, check_agent_action, map_position, map_power
 from lere.env.observation import boundary_distances, build_observations, observation_dim, ue_order
-from lere.env.record import EpisodeRecord, StepRecord
 from lere.env.reset_options import parse_reset_options
 from lere.flight import QuadState, execute_fm, execute_im
 from lere.radio import channel_statistics, downlink_terms
+from lere.record import EpisodeRecord, StepRecord
+from lere.rewards import get_reward, score_step
 
-__all__ = ["UavCellFreeEnv", "MOTIONS", "fixed_ue_layout"]
+__all__ = ["UavCellFreeEnv", "MOTIONS", "fixed_ue_layout", "step_info"]
 
 MOTIONS = ("fm", "im")
 """execution models: finite-horizon flight (FM, Algorithm 1) or ideal motion (IM, q_act = q_tgt)"""
@@ -54,6 +58,13 @@ MOTIONS = ("fm", "im")
 _PLACEMENT_TRIES = 10_000
 _TINY = 1e-9
 _LAYOUT_STREAM = 0x1A70  # keeps the fixed layout's stream apart from any episode seed's
+
+
+def step_info(record: StepRecord, breakdown: Any) -> dict[str, Any]:
+    """The ``info`` of ``step_arrays``: the ``record``, its ``reward_terms`` (the reward's breakdown),
+    ``S_dl`` (the slot's mean SE), ``per`` and ``position_error`` (M,)."""
+    return {"record": record, "reward_terms": breakdown, "S_dl": record.se_mean, "per": record.per,
+            "position_error": record.position_error}
 
 
 def fixed_ue_layout(config: ScenarioConfig) -> np.ndarray:
@@ -69,8 +80,9 @@ class UavCellFreeEnv(ParallelEnv):
     ----------
     config: the scenario (``ScenarioConfig()`` when None).
     motion: ``"fm"`` (flight execution over T_f) or ``"im"`` (ideal motion).
-    reward: an object with ``evaluate(record: StepRecord) -> RewardBreakdown`` (``.total`` (M,));
-        None uses ``lere.rewards.get_reward("lere_opt")``.
+    reward: an object with ``evaluate(record: StepRecord) -> RewardBreakdown`` (``.total`` (M,)) that
+        ``step`` / ``step_arrays`` score each slot with; None uses ``lere.rewards.get_reward("lere_opt")``.
+        :meth:`step_record` does not use it.
     realizations: Monte Carlo channel realizations per slot (``config.radio.realizations`` when None;
         evaluation passes ``config.radio.eval_realizations``).
     keep_records: keep every step record of the current episode for :meth:`episode_record`.
@@ -90,8 +102,6 @@ class UavCellFreeEnv(ParallelEnv):
         if isinstance(realizations, bool) or not isinstance(realizations, (int, np.integer)) or realizations < 1:
             raise ValueError(f"realizations must be an integer >= 1, got {realizations!r}")
         if reward is None:
-            from lere.rewards import get_reward  # the one allowed upward import (docs/architecture.md)
-
             reward = get_reward("lere_opt")
         if not callable(getattr(reward, "evaluate", None)):
             raise ValueError(f"reward must provide evaluate(record) -> RewardBreakdown, got {type(reward).__name__}")
@@ -194,7 +204,15 @@ class UavCellFreeEnv(ParallelEnv):
         return self._first_observation(stats)
 
     def step_arrays(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict]:
-        """One slot for all agents: ``actions`` (M, 3+K) -> (obs (M,O) float32, rewards (M,), done, info)."""
+        """One slot for all agents: ``actions`` (M, 3+K) -> (obs (M,O) float32, rewards (M,), done, info),
+        :meth:`step_record` scored with the env's ``reward``; ``info`` is :func:`step_info`'s."""
+        obs, record, done = self.step_record(actions)
+        rewards, breakdown = score_step(self.reward, record)
+        return obs, rewards, done, step_info(record, breakdown)
+
+    def step_record(self, actions: np.ndarray) -> tuple[np.ndarray, StepRecord, bool]:
+        """One slot of physics and radio: ``actions`` (M, 3+K) -> (obs (M,O) float32, the slot's step
+        record, done). No reward is evaluated; the caller scores the record."""
         q_tgt = self._start_slot(actions)
         cfg = self.config
         if self.motion == "fm":
@@ -280,20 +298,14 @@ class UavCellFreeEnv(ParallelEnv):
         self._slot = (q_start, v_start, q_tgt, map_power(a[:, 3:], cfg, self._ue_order))
         return q_tgt
 
-    def _finish_slot(self, state: QuadState, stats: Any) -> tuple[np.ndarray, np.ndarray, bool, dict]:
-        """A slot after the flight (``state``) and the radio (``stats`` at its positions): record, reward,
-        observations and bookkeeping; returns what :meth:`step_arrays` does."""
+    def _finish_slot(self, state: QuadState, stats: Any) -> tuple[np.ndarray, StepRecord, bool]:
+        """A slot after the flight (``state``) and the radio (``stats`` at its positions): record,
+        observations and bookkeeping; returns what :meth:`step_record` does."""
         cfg = self.config
         q_start, v_start, q_tgt, rho = self._slot
         self._state = state
         terms = downlink_terms(stats, rho)
         record = self._record(q_start, v_start, q_tgt, rho, stats, terms)
-        breakdown = self.reward.evaluate(record)
-        rewards = np.asarray(breakdown.total, dtype=np.float64)
-        if rewards.shape != (self.n_agents,) or not np.all(np.isfinite(rewards)):
-            raise ValueError(f"reward {getattr(self.reward, 'name', type(self.reward).__name__)!r} returned "
-                             f"total of shape {rewards.shape} (finite: {bool(np.all(np.isfinite(rewards)))}); "
-                             f"expected finite ({self.n_agents},)")
         self._rho = rho
         self._beta = record.beta
         self._obs = self._observe(stats.beta, terms.total_interference, terms.se)
@@ -306,9 +318,7 @@ class UavCellFreeEnv(ParallelEnv):
         done = self._t >= cfg.episode_length
         if done:
             self.agents = []
-        info = {"record": record, "reward_terms": breakdown, "S_dl": record.se_mean,
-                "per": record.per, "position_error": record.position_error}
-        return self._obs.copy(), rewards.copy(), done, info
+        return self._obs.copy(), record, done
 
     # ------------------------------------------------------------------------------------------
     # episode metrics and records

@@ -3,17 +3,18 @@
 ``UavCellFreeVecEnv`` holds E sub-environments (``envs``, each a full ``UavCellFreeEnv``) and runs
 every slot's two expensive parts once for all of them: the flight of the E*M UAVs in one call of the
 flight kernel and the channel statistics of the E geometries in one ``channel_statistics_batch``.
-Everything else (action mapping, step record, reward, observations, bookkeeping) is the
-sub-environment's own code, called through the phases its ``reset_arrays`` / ``step_arrays`` are made
+Everything else (action mapping, step record, observations, bookkeeping) is the
+sub-environment's own code, called through the phases its ``reset_arrays`` / ``step_record`` are made
 of. Each sub-environment keeps the random streams it would have alone (its own seed sequence; its
 flight disturbances drawn from its own stream; its radio draws from its own generator, in the chunks
 a lone call uses), so sub-environment e of a batch reset with seed s runs exactly the episode that
 ``UavCellFreeEnv`` runs with seed s.
 
 Conventions (Gymnasium's vector API, arrays stacked on a leading env axis): ``reset_arrays(seeds)``
--> obs (E, M, O); ``step_arrays(actions (E, M, 3+K))`` -> obs (E, M, O), rewards (E, M), done (E,),
-info. ``info`` is a tuple of E dicts, sub-environment e's ``step_arrays`` info (its step record and
-reward terms are objects, which do not stack). Episodes end only by truncation after T slots, so all
+-> obs (E, M, O); ``step_records(actions (E, M, 3+K))`` -> obs (E, M, O), the E step records, done (E,)
+(physics and radio only, as ``UavCellFreeEnv.step_record``); ``step_arrays(actions)`` -> obs, rewards
+(E, M), done, info, the records scored with the env's ``reward``. ``info`` is a tuple of E dicts,
+sub-environment e's ``step_arrays`` info (step records and reward terms are objects, which do not stack). Episodes end only by truncation after T slots, so all
 E end together; there is no autoreset: call ``reset_arrays`` again.
 """
 
@@ -26,9 +27,11 @@ import numpy as np
 from gymnasium import spaces
 
 from lere.config import ScenarioConfig
-from lere.env.uav_env import UavCellFreeEnv
+from lere.env.uav_env import UavCellFreeEnv, step_info
 from lere.flight import QuadState, draw_disturbances, execute_fm, execute_im
 from lere.radio import channel_statistics_batch
+from lere.record import StepRecord
+from lere.rewards import score_step
 
 __all__ = ["UavCellFreeVecEnv"]
 
@@ -79,7 +82,16 @@ class UavCellFreeVecEnv:
 
     def step_arrays(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[dict, ...]]:
         """One slot of every episode: ``actions`` (E, M, 3+K) -> (obs (E,M,O) float32, rewards (E,M),
-        done (E,), infos: a tuple of E ``UavCellFreeEnv.step_arrays`` info dicts)."""
+        done (E,), infos: a tuple of E ``UavCellFreeEnv.step_arrays`` info dicts), :meth:`step_records`
+        scored with the env's ``reward``."""
+        obs, records, done = self.step_records(actions)
+        scored = [score_step(self.reward, record) for record in records]
+        return (obs, np.stack([r for r, _ in scored]), done,
+                tuple(step_info(record, b) for record, (_, b) in zip(records, scored)))
+
+    def step_records(self, actions: np.ndarray) -> tuple[np.ndarray, tuple[StepRecord, ...], np.ndarray]:
+        """One slot of physics and radio for every episode: ``actions`` (E, M, 3+K) -> (obs (E,M,O) float32,
+        the E step records, done (E,)). No reward is evaluated."""
         e, m = self.num_envs, self.n_agents
         try:
             arr = np.asarray(actions, dtype=np.float64)
@@ -103,8 +115,8 @@ class UavCellFreeVecEnv:
         stats = self._radio(after.position.reshape(e, m, 3))
         out = [env._finish_slot(QuadState(after.x[i * m:(i + 1) * m], after.rotor[i * m:(i + 1) * m]), st)
                for i, (env, st) in enumerate(zip(self.envs, stats))]
-        obs, rewards, done, infos = zip(*out)
-        return np.stack(obs), np.stack(rewards), np.array(done), tuple(infos)
+        obs, records, done = zip(*out)
+        return np.stack(obs), tuple(records), np.array(done)
 
     def episode_metrics(self) -> list[dict[str, float]]:
         """Sub-environment e's ``episode_metrics()`` (``S_ep``, ``PER_ep``) at index e."""

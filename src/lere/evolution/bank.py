@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from lere.config import LereConfig, config_to_dict
-from lere.env.record import EpisodeRecord
+from lere.record import EpisodeRecord
 from lere.evolution.rlac import EpisodeBank
 from lere.io import atomic_write_json
 

@@ -2,7 +2,7 @@
 
 The system message is the role and task description (values from the actual :class:`ScenarioConfig`),
 the environment context (the action mapping and observation layout from the env modules' docs and
-the actual layout, every :class:`~lere.env.record.StepRecord` field with its docstring, the ``ctx.c``
+the actual layout, every :class:`~lere.record.StepRecord` field with its docstring, the ``ctx.c``
 component library with its docstrings and the library's source) and the hybrid reward structure
 with a real, screened reward as the example.
 """
@@ -26,7 +26,7 @@ EXAMPLE_REWARD: str = "human"
 @cache
 def step_record_fields() -> tuple[tuple[str, str, str], ...]:
     """(name, annotation, docstring) of every StepRecord field, read from its source."""
-    from lere.env import record
+    from lere import record
 
     tree = ast.parse(textwrap.dedent(inspect.getsource(record.StepRecord)))
     body = tree.body[0].body
@@ -39,7 +39,7 @@ def step_record_fields() -> tuple[tuple[str, str, str], ...]:
                 doc = " ".join(nxt.value.value.split())
             out.append((node.target.id, ast.unparse(node.annotation), doc))
     if not out:
-        raise RuntimeError("StepRecord has no annotated fields: lere.env.record changed shape")
+        raise RuntimeError("StepRecord has no annotated fields: lere.record changed shape")
     return tuple(out)
 
 

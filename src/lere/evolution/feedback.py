@@ -1,8 +1,9 @@
 """Macro, micro, logic and executability feedback: structured data first, text rendered from it.
 
-* :func:`episode_summary` condenses one evaluation episode under a reward (task metrics, cooperative
-  return, mean / variance across agents of every component and local metric): the trainer returns
-  these for its periodic evaluations, and macro feedback reads nothing else.
+* :func:`feedback_entry` writes one evaluation (task metrics and a ``lere.rewards.terms.TermStatistics``:
+  cooperative return, mean / variance across agents of every component and state metric) in the schema
+  macro feedback reads; the trainer's periodic evaluations arrive in it, and :func:`episode_summary`
+  condenses a logged episode re-scored under a reward into it.
 * :func:`macro_feedback` summarises team learning over the periodic evaluations (Section VII-4).
 * :func:`micro_feedback` samples steps at fixed intervals from the highest- and lowest-return
   evaluation episodes and sets the state variables beside the reward values.
@@ -21,20 +22,16 @@ from typing import Any
 
 import numpy as np
 
-from lere.env.record import EpisodeRecord
+from lere.record import EpisodeRecord
 from lere.evolution.prompts import fill
 
-__all__ = ["episode_summary", "macro_feedback", "micro_feedback", "logic_feedback", "execution_feedback",
+__all__ = ["episode_summary", "feedback_entry", "macro_feedback", "micro_feedback", "logic_feedback", "execution_feedback",
            "eureka_reflection", "PER_HIGH", "DISPARITY_HIGH"]
 
 PER_HIGH: float = 0.1
 """PER_ep above which macro feedback calls the flight error high (the paper's LERE-FM reaches 0.04)"""
 DISPARITY_HIGH: float = 0.25
 """coefficient of variation of the agents' returns above which macro feedback reports a disparity"""
-
-
-def _mv(values: np.ndarray) -> dict[str, float]:
-    return {"mean": float(np.mean(values)), "var": float(np.var(values))}
 
 
 def _local_metrics(episode: EpisodeRecord) -> dict[str, np.ndarray]:
@@ -48,21 +45,28 @@ def _local_metrics(episode: EpisodeRecord) -> dict[str, np.ndarray]:
             "speed": np.asarray(a["speed"]), "SE_share": share}
 
 
+def feedback_entry(stats: Any, weights: Any, *, episode: int | None, s_ep: float, per_ep: float) -> dict[str, Any]:
+    """One evaluation in the JSON schema macro feedback reads: the task metrics and a
+    :class:`lere.rewards.terms.TermStatistics` (components keyed ``"<kind>:<name>"`` with their weight)."""
+    components = {f"{kind}:{name}": {"mean": m.mean, "var": m.var, "weight": float(weights[kind][name])}
+                  for (kind, name), m in stats.components.items()}
+    return {"episode": episode, "S_ep": float(s_ep), "PER_ep": float(per_ep), "return": stats.agent_return.mean,
+            "agent_return": {"mean": stats.agent_return.mean, "var": stats.agent_return.var},
+            "components": components,
+            "local_metrics": {name: {"mean": m.mean, "var": m.var} for name, m in stats.metrics.items()}}
+
+
 def episode_summary(reward: Any, episode: EpisodeRecord, *, s_ep: float, per_ep: float,
                     episode_index: int | None = None) -> dict[str, Any]:
     """One evaluation episode under ``reward``: metrics, return and per-agent statistics (JSON-ready)."""
+    from lere.rewards.terms import Moments, TermStatistics
+
     scores = reward.score_episode(episode)
-    agent_return = scores.rewards.sum(axis=0)
-    components: dict[str, dict[str, float]] = {}
-    for k, v in scores.global_terms.items():
-        components[f"global:{k}"] = {"mean": float(np.mean(v)), "var": 0.0,
-                                     "weight": float(scores.weights["global"][k])}
-    for k, v in scores.local_terms.items():
-        components[f"local:{k}"] = {**_mv(np.mean(v, axis=0)), "weight": float(scores.weights["local"][k])}
-    metrics = {k: _mv(np.mean(v, axis=0)) for k, v in _local_metrics(episode).items()}
-    return {"episode": episode_index, "S_ep": float(s_ep), "PER_ep": float(per_ep),
-            "return": scores.cooperative_return, "agent_return": _mv(agent_return),
-            "components": components, "local_metrics": metrics}
+    components = {("global", k): Moments(float(np.mean(v)), 0.0) for k, v in scores.global_terms.items()}
+    components.update({("local", k): Moments.of(np.mean(v, axis=0)) for k, v in scores.local_terms.items()})
+    stats = TermStatistics(Moments(scores.cooperative_return, float(np.var(scores.rewards.sum(axis=0)))), components,
+                           {k: Moments.of(np.mean(v, axis=0)) for k, v in _local_metrics(episode).items()})
+    return feedback_entry(stats, scores.weights, episode=episode_index, s_ep=s_ep, per_ep=per_ep)
 
 
 def _sample(items: Sequence[Any], n: int) -> list[Any]:

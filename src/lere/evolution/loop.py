@@ -240,7 +240,7 @@ class _Run:
 
     # ---- feedback and selection ----------------------------------------------------------------
     def summarize(self, r: int, cands: list[Candidate]) -> dict[str, Any]:
-        from lere.env.record import EpisodeRecord
+        from lere.record import EpisodeRecord
         from lere.rewards.loader import load_reward
 
         ok = [c for c in cands if c.outcome is not None and c.outcome["status"] == "ok"]

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from lere.env.record import EpisodeRecord, StepRecord
+from lere.record import EpisodeRecord, StepRecord
 
 __all__ = ["EpisodeBank", "RlacResult", "ScreenResult", "rlac_check", "component_contributions",
            "screen_candidate"]

@@ -33,22 +33,22 @@ def train_group(job: TrainJob) -> dict[str, Any]:
     import torch
 
     from lere.env import UavCellFreeEnv
-    from lere.evolution.training import DiagnosticReward, evaluation_entry
+    from lere.evolution.training import evaluation_entry
     from lere.marl import ReplayBuffer, evaluate, make_learner
-    from lere.marl.evaluation import EpisodeTermStats, eval_row
+    from lere.marl.evaluation import eval_row
     from lere.marl.rollout import (Transition, buffer_rng, episode_seed, periodic_test_seeds, run_episode,
                                    seed_everything)
-    from lere.rewards.loader import load_reward
+    from lere.rewards.terms import EpisodeTermStats
+    from lere.rewards import load_reward, score_step
 
     if not job.members:
         raise ValueError("job.members: a group job needs at least one member")
     mc, sc = job.config.maddpg, job.config.scenario
     rewards = [load_reward(code, name=name) for name, code, _ in job.members]
-    diag = [DiagnosticReward(r) for r in rewards]
     k_n = len(rewards)
     # the seeding of lere.marl.train, so that a group of one reproduces independent training
     seed_everything(job.seed, threads=1)
-    env = UavCellFreeEnv(sc, motion=job.motion, reward=diag[0])
+    env = UavCellFreeEnv(sc, motion=job.motion)
     agents = [make_learner(sc, mc, device=job.device, seed=job.seed) for _ in range(k_n)]
     buffers = [ReplayBuffer(mc.buffer_size, env.n_agents, env.obs_dim, env.action_dim, rng=buffer_rng(job.seed))
                for _ in range(k_n)]
@@ -63,11 +63,13 @@ def train_group(job: TrainJob) -> dict[str, Any]:
 
         def on_step(tr: Transition, behaviour: Any = behaviour, stats: list[EpisodeTermStats] = stats) -> None:
             nonlocal update_time
+            record = tr.info["record"]
             for k in range(k_n):
-                # relabel: the same transition under candidate k's reward (a pure function of the record)
-                b = diag[k].evaluate(tr.info["record"])
-                buffers[k].add(tr.obs, tr.actions, b.total, tr.next_obs)
-                stats[k].add(b.total, b)
+                # relabel: the same transition under candidate k's reward (a pure function of the record);
+                # the rollout scored it under candidate 0's already
+                r, b = (tr.rewards, tr.info["reward_terms"]) if k == 0 else score_step(rewards[k], record)
+                buffers[k].add(tr.obs, tr.actions, r, tr.next_obs)
+                stats[k].add(r, b, record)
             if behaviour.update_due(step + tr.t + 1, len(buffers[0])):
                 t0 = time.perf_counter()
                 for agent, buffer in zip(agents, buffers):
@@ -76,18 +78,18 @@ def train_group(job: TrainJob) -> dict[str, Any]:
                 update_time += time.perf_counter() - t0
 
         rollout = run_episode(env, lambda obs, behaviour=behaviour: behaviour.behaviour_action(obs, step + env.t),
-                              episode_seed(job.seed, episode), on_step=on_step)
+                              episode_seed(job.seed, episode), on_step=on_step, reward=rewards[0])
         step += rollout.slots
         env_time += rollout.env_seconds
         metrics = rollout.metrics
         for k, agent in enumerate(agents):
             agent.episode = episode + 1
             history[k].append({"episode": episode + 1, "S_ep": metrics["S_ep"], "PER_ep": metrics["PER_ep"],
-                               "return": stats[k].summary()["return"], "collector": job.members[episode % k_n][0]})
+                               "return": stats[k].summary().cooperative_return, "collector": job.members[episode % k_n][0]})
         if (episode + 1) % mc.eval_every == 0 or episode + 1 == job.episodes:
             for k, agent in enumerate(agents):
                 ev = evaluate(agent.policy(), sc, motion=job.motion, seeds=test_seeds,
-                              realizations=sc.radio.realizations, reward=diag[k])
+                              realizations=sc.radio.realizations, reward=rewards[k])
                 evaluations[k].append(evaluation_entry({"episode": episode + 1, **eval_row(ev)}, rewards[k].weights))
     members = []
     for k, (name, _, out) in enumerate(job.members):

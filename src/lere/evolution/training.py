@@ -1,11 +1,9 @@
 """The default trainer of evolution jobs: MADDPG (``lere.marl.train``) then a test evaluation.
 
-Runs inside a worker process (see :mod:`lere.jobs`). The reward is loaded from the
-job's code text; during training it is wrapped in :class:`DiagnosticReward`, which adds the per-UAV
-state metrics (PER, position error, speed, SE share) to each step's breakdown as *unweighted*
-``metric:<name>`` local terms. The rewards the agents learn from are untouched; the trainer's
-per-agent statistics (mean and variance across agents, every episode and periodic evaluation) then
-cover the local metrics too, which is what macro feedback reports.
+Runs inside a worker process (see :mod:`lere.jobs`). The reward is loaded from the job's code text.
+The trainer's periodic evaluations carry, per reward component and per UAV state metric (PER, position
+error, speed, SE share; :data:`lere.rewards.terms.STATE_METRICS`), the mean and variance across agents
+(:class:`lere.rewards.terms.TermStatistics`); :func:`evaluation_entry` turns one into what macro feedback reads.
 """
 
 from __future__ import annotations
@@ -18,51 +16,19 @@ import numpy as np
 
 from lere.jobs import TrainJob
 
-__all__ = ["DiagnosticReward", "METRICS", "train_candidate", "evaluation_entry", "DEFAULT_TRAINER"]
+__all__ = ["train_candidate", "evaluation_entry", "DEFAULT_TRAINER"]
 
 DEFAULT_TRAINER = "lere.evolution.training:train_candidate"
 
-METRICS: tuple[str, ...] = ("PER", "position_error", "speed", "SE_share")
-
-
-class DiagnosticReward:
-    """``reward`` plus unweighted per-UAV metrics in the breakdown (``metric:<name>``); totals unchanged."""
-
-    def __init__(self, reward: Any) -> None:
-        self._reward = reward
-        self.name = reward.name
-        self.source = reward.source
-        self.weights = reward.weights
-
-    def evaluate(self, record: Any) -> Any:
-        from lere.rewards.components import local_se_share
-        from lere.rewards.hybrid import RewardBreakdown
-
-        b = self._reward.evaluate(record)
-        metrics = {"metric:PER": record.per, "metric:position_error": record.position_error,
-                   "metric:speed": record.speed, "metric:SE_share": local_se_share(record)}
-        return RewardBreakdown(total=b.total, global_terms=b.global_terms,
-                               local_terms={**b.local_terms, **metrics}, weights=b.weights)
-
 
 def evaluation_entry(row: dict[str, Any], weights: Any) -> dict[str, Any]:
-    """A periodic-evaluation row of ``lere.marl.train`` in the schema macro feedback reads."""
-    components: dict[str, dict[str, float]] = {}
-    metrics: dict[str, dict[str, float]] = {}
-    for key, value in row.items():
-        parts = key.split("/")
-        if len(parts) != 3 or parts[0] not in ("global", "local") or parts[2] != "mean":
-            continue
-        kind, name = parts[0], parts[1]
-        stats = {"mean": float(value), "var": float(row.get(f"{kind}/{name}/var", 0.0))}
-        if name.startswith("metric:"):
-            metrics[name.split(":", 1)[1]] = stats
-        else:
-            components[f"{kind}:{name}"] = {**stats, "weight": float(weights[kind][name])}
-    return {"episode": int(row["episode"]), "S_ep": float(row["S_ep_mean"]), "PER_ep": float(row["PER_ep_mean"]),
-            "return": float(row["return_mean"]),
-            "agent_return": {"mean": float(row["return_mean"]), "var": float(row.get("return_var", 0.0))},
-            "components": components, "local_metrics": metrics}
+    """A periodic-evaluation row of ``lere.marl.train`` (its metrics and :class:`TermStatistics`) in the
+    schema macro feedback reads."""
+    from lere.evolution.feedback import feedback_entry
+    from lere.rewards.terms import TermStatistics
+
+    return feedback_entry(TermStatistics.from_row({**row, "return": row["return_mean"]}), weights,
+                          episode=int(row["episode"]), s_ep=float(row["S_ep_mean"]), per_ep=float(row["PER_ep_mean"]))
 
 
 def train_candidate(job: TrainJob) -> dict[str, Any]:
@@ -75,7 +41,7 @@ def train_candidate(job: TrainJob) -> dict[str, Any]:
     train_dir = out / "train"
     if train_dir.is_dir() and not (train_dir / "run.json").is_file():
         shutil.rmtree(train_dir)  # killed before the trainer's first run.json: nothing to resume from
-    result = train(job.config, DiagnosticReward(reward), motion=job.motion, episodes=job.episodes, seed=job.seed,
+    result = train(job.config, reward, motion=job.motion, episodes=job.episodes, seed=job.seed,
                    out=train_dir, resume=(train_dir / "run.json").is_file(), progress=False, threads=1,
                    device=job.device)
     ev = evaluate(result.agent.policy(), job.config.scenario, motion=job.motion, episodes=job.eval_episodes,

@@ -68,10 +68,9 @@ def search_layout(ctx: ReproContext, seed: int) -> tuple[np.ndarray, float, floa
     """(best targets, their S_ep, the K-means-PPA targets' S_ep, evaluations) for one test layout."""
     from lere.baselines import KMeansPPA
     from lere.env import UavCellFreeEnv
-    from lere.rewards import get_reward
 
     scenario = ctx.config().scenario
-    env = UavCellFreeEnv(scenario, motion="fm", reward=get_reward("lere_opt"), realizations=ctx.preset.realizations)
+    env = UavCellFreeEnv(scenario, motion="fm", realizations=ctx.preset.realizations)
     env.reset_arrays(seed=seed)
     kmeans = KMeansPPA(seed=ctx.seed)
     kmeans.reset(env)

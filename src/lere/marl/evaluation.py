@@ -21,9 +21,10 @@ from scipy import stats as sps
 from lere.config import ScenarioConfig
 from lere.env import EpisodeRecord, Policy, UavCellFreeEnv, UavCellFreeVecEnv
 from lere.env.uav_env import MOTIONS
-from lere.marl.rollout import run_episodes_batched, run_policy_episode
+from lere.marl.rollout import Transition, run_episodes_batched, run_policy_episode
+from lere.rewards.terms import EpisodeTermStats, TermStatistics
 
-__all__ = ["EvalResult", "evaluate", "eval_row", "t_interval", "EpisodeTermStats", "STACKED_DISTANCE", "MAX_BATCH"]
+__all__ = ["EvalResult", "evaluate", "eval_row", "t_interval", "STACKED_DISTANCE", "MAX_BATCH"]
 
 STACKED_DISTANCE = 50.0
 """[m] two UAVs closer than this at the end of an episode count as stacked (``stacked_fraction``)"""
@@ -44,40 +45,6 @@ def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, flo
     return (float(x.mean() - half), float(x.mean() + half))
 
 
-class EpisodeTermStats:
-    """Accumulates one episode's per-agent rewards and reward components, slot by slot.
-
-    ``summary()`` gives the cooperative return and, for every component, the mean over slots per
-    agent reduced to its mean and variance across agents (keys ``global/<name>/mean|var`` and
-    ``local/<name>/mean|var``; a global term is the same for all agents, so its variance is 0).
-    """
-
-    def __init__(self, n_agents: int) -> None:
-        self.n_agents = n_agents
-        self.returns = np.zeros(n_agents)
-        self.sums: dict[str, np.ndarray] = {}
-        self.slots = 0
-
-    def add(self, rewards: np.ndarray, breakdown: Any) -> None:
-        self.returns += np.asarray(rewards, dtype=np.float64)
-        for kind, terms in (("global", breakdown.global_terms), ("local", breakdown.local_terms)):
-            for name, value in terms.items():
-                key = f"{kind}/{name}"
-                arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (self.n_agents,))
-                self.sums[key] = self.sums.get(key, np.zeros(self.n_agents)) + arr
-        self.slots += 1
-
-    def summary(self) -> dict[str, float]:
-        if self.slots == 0:
-            raise ValueError("no slot was recorded in this episode")
-        out = {"return": float(self.returns.mean()), "return_var": float(self.returns.var())}
-        for key, total in self.sums.items():
-            per_agent = total / self.slots
-            out[f"{key}/mean"] = float(per_agent.mean())
-            out[f"{key}/var"] = float(per_agent.var())
-        return out
-
-
 @dataclass(frozen=True)
 class EvalResult:
     """Per-episode metrics on the test seeds and their summaries."""
@@ -91,8 +58,8 @@ class EvalResult:
     """(E,) mean PER over all UAVs and slots per episode"""
     returns: np.ndarray
     """(E,) cooperative return under the env's reward"""
-    terms: tuple[dict[str, float], ...]
-    """per episode: return and per-component mean/var across agents"""
+    terms: tuple[TermStatistics, ...]
+    """per episode: the return and every reward component's and state metric's mean / var across agents"""
     closest_pair: np.ndarray | None = None
     """(E,) the smallest distance between two UAVs at the end of each episode [m] (stacked UAVs serve
     the same users: a deployment failure the S_ep average can hide)"""
@@ -186,9 +153,12 @@ def evaluate(policy: Policy, config: ScenarioConfig | None = None, motion: str =
     for start in range(0, len(seeds), batch):
         chunk = seeds[start:start + batch]
         accs = [EpisodeTermStats(config.n_uavs) for _ in chunk]
+
+        def add(e: int, tr: Transition) -> None:
+            accs[e].add(tr.rewards, tr.info["reward_terms"], tr.info["record"])
+
         if env is not None:
-            metrics = [run_policy_episode(env, policy, chunk[0], on_step=lambda tr: accs[0].add(
-                tr.rewards, tr.info["reward_terms"])).metrics]
+            metrics = [run_policy_episode(env, policy, chunk[0], on_step=lambda tr: add(0, tr)).metrics]
             envs: Sequence[UavCellFreeEnv] = (env,)
         else:
             if len(chunk) not in vecs:  # the full chunks and the last, shorter one
@@ -196,7 +166,7 @@ def evaluate(policy: Policy, config: ScenarioConfig | None = None, motion: str =
             vec = vecs[len(chunk)]
             metrics = [r.metrics for r in run_episodes_batched(
                 vec, lambda obs, vec=vec: policy.act_batch(obs, vec.envs), chunk,
-                on_step=lambda e, tr: accs[e].add(tr.rewards, tr.info["reward_terms"]),
+                on_step=add,
                 on_reset=lambda v: [policy.reset(sub) for sub in v.envs])]
             envs = vec.envs
         episodes_out += [_episode_result(sub, s, m, acc, name, keep_records)
@@ -207,18 +177,18 @@ def evaluate(policy: Policy, config: ScenarioConfig | None = None, motion: str =
         bar.close()
     s_ep, per_ep, terms, closest, records = zip(*episodes_out)
     return EvalResult(policy=name, motion=motion, seeds=seeds, S_ep=np.asarray(s_ep), PER_ep=np.asarray(per_ep),
-                      returns=np.asarray([t["return"] for t in terms]), terms=tuple(terms),
+                      returns=np.asarray([t.cooperative_return for t in terms]), terms=tuple(terms),
                       closest_pair=np.asarray(closest), records=tuple(records) if keep_records else None,
                       n_antennas=config.radio.n_antennas, realizations=int(realizations))
 
 
 def _episode_result(env: UavCellFreeEnv, seed: int, metrics: dict[str, float], acc: EpisodeTermStats,
-                    name: str, keep_records: bool) -> tuple[float, float, dict[str, float], float, Any]:
+                    name: str, keep_records: bool) -> tuple[float, float, TermStatistics, float, Any]:
     """One finished test episode: S_ep, PER_ep, the reward summary, the closest UAV pair and its record."""
     summary = acc.summary()
     q = env.uav_positions
     pair = np.linalg.norm(q[:, None, :] - q[None, :, :], axis=2) + np.diag(np.full(len(q), np.inf))
-    record = env.episode_record(meta={"policy": name, "seed": seed, "reward_summary": summary}) \
+    record = env.episode_record(meta={"policy": name, "seed": seed, "reward_summary": summary.to_row()}) \
         if keep_records else None
     return metrics["S_ep"], metrics["PER_ep"], summary, float(pair.min()) if len(q) > 1 else math.inf, record
 
@@ -227,6 +197,5 @@ def eval_row(result: EvalResult) -> dict[str, Any]:
     """A periodic evaluation: the metric summaries plus the reward terms averaged over the test episodes."""
     summary = result.summary()
     row = {k: summary[k] for k in ("S_ep_mean", "S_ep_ci95", "PER_ep_mean", "PER_ep_ci95", "return_mean")}
-    keys = [k for k in result.terms[0] if k != "return"]
-    row.update({k: float(np.mean([t[k] for t in result.terms])) for k in keys})
+    row.update({k: v for k, v in TermStatistics.average(result.terms).to_row().items() if k != "return"})
     return row

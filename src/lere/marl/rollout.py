@@ -3,7 +3,9 @@
 Training (:mod:`lere.marl.trainer`), relabelled group training (:mod:`lere.evolution.shared`),
 evaluation (:mod:`lere.marl.evaluation`), the RLAC bank and the oracle all step the env through
 :func:`run_episode`, so the order of act, step and bookkeeping, and with it every random draw, is
-the same everywhere. The seeding helpers are what makes a group of one candidate reproduce an
+the same everywhere. The rollout, not the env, applies the reward: the env's ``step_record`` is physics
+and radio, and :func:`lere.rewards.score_step` scores its record with the reward the caller gives (the
+env's own ``reward`` when none is given). The seeding helpers are what makes a group of one candidate reproduce an
 independent training run exactly (docs/design.md "Conventions").
 """
 
@@ -16,6 +18,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from lere.env.uav_env import step_info
+from lere.rewards import score_step
 
 __all__ = ["Transition", "Rollout", "run_episode", "run_episodes_batched", "run_policy_episode", "episode_seed",
            "seed_everything", "buffer_rng", "periodic_test_seeds"]
@@ -39,25 +44,26 @@ class Transition:
 
 @dataclass(frozen=True)
 class Rollout:
-    """What one episode left: its slot count, ``env.episode_metrics()`` and the time spent in ``env.step_arrays``."""
+    """What one episode left: its slot count, ``env.episode_metrics()`` and the time spent in the env's physics
+    and radio (``step_record``; the reward is not counted)."""
 
     slots: int
     metrics: dict[str, float]
     env_seconds: float
 
 
-def _steps(env: Any, act: Callable[[np.ndarray], np.ndarray], obs: np.ndarray,
+def _steps(step: Callable[[np.ndarray], tuple[Any, ...]], act: Callable[[np.ndarray], np.ndarray], obs: np.ndarray,
            record: Callable[[int, np.ndarray, np.ndarray, tuple[Any, ...]], bool]) -> tuple[int, float]:
-    """The loop both episode runners share: ``act(obs)``, step, ``record(t, obs, actions, step result)``
-    (which says whether the episode ended), until it ends. Returns the slot count and the time spent in
-    ``env.step_arrays``."""
+    """The loop both episode runners share: ``act(obs)``, ``step(actions)`` (the env's ``step_record(s)``),
+    ``record(t, obs, actions, step result)`` (which scores it and says whether the episode ended), until
+    it ends. Returns the slot count and the time spent in ``step``."""
     env_seconds = 0.0
     t = 0
     done = False
     while not done:
         actions = act(obs)
         t0 = time.perf_counter()
-        result = env.step_arrays(actions)
+        result = step(actions)
         env_seconds += time.perf_counter() - t0
         done = record(t, obs, actions, result)
         obs = result[0]
@@ -67,49 +73,57 @@ def _steps(env: Any, act: Callable[[np.ndarray], np.ndarray], obs: np.ndarray,
 
 def run_episode(env: Any, act: Callable[[np.ndarray], np.ndarray], seed: int | None = None,
                 on_step: Callable[[Transition], Any] | None = None,
-                on_reset: Callable[[Any], Any] | None = None) -> Rollout:
+                on_reset: Callable[[Any], Any] | None = None, reward: Any = None) -> Rollout:
     """Reset ``env`` with ``seed``, call ``on_reset(env)``, then until the time limit: ``act(obs)``, step,
-    ``on_step(transition)``. Episodes end only by truncation after T slots, so every transition bootstraps."""
+    score the step record with ``reward`` (None: ``env.reward``), ``on_step(transition)``; the
+    transition's ``info`` is ``step_arrays``'s. Episodes end only by truncation after T slots, so every
+    transition bootstraps."""
+    reward = env.reward if reward is None else reward
     obs = env.reset_arrays(seed=seed)
     if on_reset is not None:
         on_reset(env)
 
     def record(t: int, obs: np.ndarray, actions: np.ndarray, result: tuple[Any, ...]) -> bool:
-        next_obs, rewards, done, info = result
+        next_obs, step_record, done = result
         if on_step is not None:
-            on_step(Transition(t, obs, actions, rewards, next_obs, done, info))
+            rewards, breakdown = score_step(reward, step_record)
+            on_step(Transition(t, obs, actions, rewards, next_obs, done, step_info(step_record, breakdown)))
         return done
 
-    slots, env_seconds = _steps(env, act, obs, record)
+    slots, env_seconds = _steps(env.step_record, act, obs, record)
     return Rollout(slots=slots, metrics=env.episode_metrics(), env_seconds=env_seconds)
 
 
 def run_episodes_batched(vec: Any, act: Callable[[np.ndarray], np.ndarray], seeds: Sequence[int | None] | None,
                          on_step: Callable[[int, Transition], Any] | None = None,
-                         on_reset: Callable[[Any], Any] | None = None) -> list[Rollout]:
+                         on_reset: Callable[[Any], Any] | None = None, reward: Any = None) -> list[Rollout]:
     """:func:`run_episode` for the E episodes of a ``UavCellFreeVecEnv`` at once: reset with ``seeds``,
-    ``on_reset(vec)``, then ``act(obs (E,M,O)) -> (E,M,A)``, step, ``on_step(e, transition)`` for
-    e = 0..E-1; per sub-environment the same order of act, step and bookkeeping as alone. Each Rollout's
-    ``env_seconds`` is its share (1/E) of the batched steps' time."""
+    ``on_reset(vec)``, then ``act(obs (E,M,O)) -> (E,M,A)``, step, score and ``on_step(e, transition)``
+    for e = 0..E-1; per sub-environment the same order of act, step and bookkeeping as alone. Each
+    Rollout's ``env_seconds`` is its share (1/E) of the batched steps' time."""
+    reward = vec.reward if reward is None else reward
     obs = vec.reset_arrays(seeds)
     if on_reset is not None:
         on_reset(vec)
 
     def record(t: int, obs: np.ndarray, actions: np.ndarray, result: tuple[Any, ...]) -> bool:
-        next_obs, rewards, dones, infos = result
+        next_obs, records, dones = result
         if on_step is not None:
-            for e in range(vec.num_envs):
-                on_step(e, Transition(t, obs[e], actions[e], rewards[e], next_obs[e], bool(dones[e]), infos[e]))
+            for e, step_record in enumerate(records):
+                rewards, breakdown = score_step(reward, step_record)
+                on_step(e, Transition(t, obs[e], actions[e], rewards, next_obs[e], bool(dones[e]),
+                                      step_info(step_record, breakdown)))
         return bool(dones.all())  # truncation after T slots: all sub-episodes end together
 
-    slots, env_seconds = _steps(vec, act, obs, record)
+    slots, env_seconds = _steps(vec.step_records, act, obs, record)
     return [Rollout(slots=slots, metrics=m, env_seconds=env_seconds / vec.num_envs) for m in vec.episode_metrics()]
 
 
 def run_policy_episode(env: Any, policy: Any, seed: int | None = None,
-                       on_step: Callable[[Transition], Any] | None = None) -> Rollout:
+                       on_step: Callable[[Transition], Any] | None = None, reward: Any = None) -> Rollout:
     """:func:`run_episode` for a :class:`lere.env.Policy` (``reset(env)``, ``act(obs, env)``)."""
-    return run_episode(env, lambda obs: policy.act(obs, env), seed, on_step=on_step, on_reset=policy.reset)
+    return run_episode(env, lambda obs: policy.act(obs, env), seed, on_step=on_step, on_reset=policy.reset,
+                       reward=reward)
 
 
 def episode_seed(seed: int, episode: int) -> int:

@@ -33,13 +33,14 @@ from lere.config import LereConfig, save_config
 from lere.env import UavCellFreeEnv
 from lere.env.uav_env import MOTIONS
 from lere.io import atomic_write_json, atomic_write_text
-from lere.marl.evaluation import EpisodeTermStats, EvalResult, eval_row, evaluate
+from lere.marl.evaluation import EvalResult, eval_row, evaluate
 from lere.marl.learner import Learner, make_learner
 from lere.marl.plots import plot_learning_curve
 from lere.marl.presets import TRAIN_PRESETS, apply_preset
 from lere.marl.replay import ReplayBuffer
 from lere.marl.rollout import (Transition, buffer_rng, episode_seed, periodic_test_seeds, run_episode,
                                seed_everything)
+from lere.rewards.terms import EpisodeTermStats
 from lere.marl.rundir import (CHECKPOINT_FORMAT, RUN_FORMAT, checkpoint_state, config_diff, load_checkpoint,
                               load_run_config, mark_run, prepare_run_dir, read_run_json, restore_checkpoint,
                               save_checkpoint, stored_reward, tensorboard_writer, write_metrics)
@@ -108,7 +109,7 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
           out: str | Path | None = None, resume: bool = False, force: bool = False, progress: bool = True,
           device: str = "cpu", eval_seeds: Sequence[int] | None = None,
           callback: Callable[[dict[str, Any]], Any] | None = None, threads: int | None = 1) -> TrainResult:
-    """Train MADDPG on ``UavCellFreeEnv(config.scenario, motion, reward)``.
+    """Train MADDPG on ``UavCellFreeEnv(config.scenario, motion)`` with ``reward`` (applied by the rollout).
 
     ``reward``: a name, reward code text or a reward object (None on resume: the run's own). ``episodes`` defaults to
     ``config.maddpg.episodes``. ``out=None`` keeps everything in memory. ``resume=True`` continues the
@@ -164,7 +165,7 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
     # ---- seeding: python, numpy (one Generator per object, from SeedSequence), torch -----------------
     seed_everything(seed, threads)
 
-    env = UavCellFreeEnv(config.scenario, motion=motion, reward=reward_obj)
+    env = UavCellFreeEnv(config.scenario, motion=motion)
     agent = make_learner(config.scenario, mc, device=dev, seed=int(seed))
     buffer = ReplayBuffer(mc.buffer_size, env.n_agents, env.obs_dim, env.action_dim,
                           rng=buffer_rng(seed))
@@ -202,7 +203,7 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
     stopped = False
     try:
         for episode in range(start_episode, total_episodes):
-            row = _run_episode(env, agent, buffer, episode, seed, env_steps)
+            row = _run_episode(env, reward_obj, agent, buffer, episode, seed, env_steps)
             env_steps += config.scenario.episode_length
             agent.episode = episode + 1
             history.append(row)
@@ -260,7 +261,7 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
                        wall_time=wall, final_eval=final_eval, stopped_early=stopped, metadata=run_meta)
 
 
-def _run_episode(env: UavCellFreeEnv, agent: Learner, buffer: ReplayBuffer, episode: int, seed: int,
+def _run_episode(env: UavCellFreeEnv, reward: Any, agent: Learner, buffer: ReplayBuffer, episode: int, seed: int,
                  env_steps: int) -> dict[str, Any]:
     """One exploration episode with its updates; returns the episode's history row."""
     mc = agent.config
@@ -270,7 +271,7 @@ def _run_episode(env: UavCellFreeEnv, agent: Learner, buffer: ReplayBuffer, epis
 
     def on_step(tr: Transition) -> None:
         buffer.add(tr.obs, tr.actions, tr.rewards, tr.next_obs)
-        acc.add(tr.rewards, tr.info["reward_terms"])
+        acc.add(tr.rewards, tr.info["reward_terms"], tr.info["record"])
         if agent.update_due(env_steps + tr.t + 1, len(buffer)):
             for _ in range(mc.updates_per_round):
                 for key, value in agent.update(buffer.sample(mc.batch_size)).items():
@@ -278,10 +279,10 @@ def _run_episode(env: UavCellFreeEnv, agent: Learner, buffer: ReplayBuffer, epis
 
     # env.t is the slot about to run, so env_steps + env.t counts the run's steps before this one
     rollout = run_episode(env, lambda obs: agent.behaviour_action(obs, env_steps + env.t),
-                          episode_seed(seed, episode), on_step=on_step)
+                          episode_seed(seed, episode), on_step=on_step, reward=reward)
     elapsed = time.perf_counter() - t0
     row: dict[str, Any] = {"episode": episode + 1, "S_ep": rollout.metrics["S_ep"],
-                           "PER_ep": rollout.metrics["PER_ep"], **acc.summary(),
+                           "PER_ep": rollout.metrics["PER_ep"], **acc.summary().to_row(),
                            "steps_per_s": rollout.slots / elapsed, "noise_std": agent.noise.std(episode),
                            "updates": agent.updates}
     for key in ("critic_loss", "actor_loss", "q_mean", "critic_grad_norm", "actor_grad_norm", "residual_rms"):

@@ -1,6 +1,6 @@
 """``ctx``: the read-only view of one step record that reward code receives.
 
-``ctx.<field>`` is every field of :class:`~lere.env.record.StepRecord` (read-only arrays, floats),
+``ctx.<field>`` is every field of :class:`~lere.record.StepRecord` (read-only arrays, floats),
 ``ctx.M`` / ``ctx.K`` the numbers of UAVs and UEs, and ``ctx.c.<name>`` the ready components of
 :mod:`lere.rewards.components`, computed on first use and cached for the step (so ``B^exec-SE`` and
 ``P^C-F`` share one ``chi`` and one ``P^C-F``).
@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from lere.env.record import STEP_ARRAY_FIELDS, StepRecord
+from lere.record import STEP_ARRAY_FIELDS, StepRecord
 from lere.rewards import components as _c
 
 __all__ = ["RewardContext", "ComponentLibrary", "COMPONENT_NAMES", "describe_context"]

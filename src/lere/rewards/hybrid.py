@@ -24,11 +24,12 @@ from typing import Any
 
 import numpy as np
 
-from lere.env.record import EpisodeRecord, StepRecord
+from lere.record import EpisodeRecord, StepRecord
 from lere.rewards.context import RewardContext
 from lere.rewards.screening import RewardRejected, check_terms, exec_restricted, screen_static
 
-__all__ = ["HybridReward", "RewardBreakdown", "EpisodeScores", "RewardEvaluationError", "STEP_TIME_LIMIT_S"]
+__all__ = ["HybridReward", "RewardBreakdown", "EpisodeScores", "RewardEvaluationError", "STEP_TIME_LIMIT_S",
+           "score_step"]
 
 Weights = Mapping[str, Mapping[str, float]]
 
@@ -106,6 +107,20 @@ class EpisodeScores:
     def cooperative_return(self) -> float:
         """G(tau|R) = 1/M sum_m sum_t r_m[t] (Eq. RLAC)"""
         return float(self.rewards.sum() / self.rewards.shape[1])
+
+
+def score_step(reward: Any, record: StepRecord) -> tuple[np.ndarray, Any]:
+    """``reward.evaluate(record)`` checked: the per-agent rewards (M,) float64 (a copy) and the breakdown.
+
+    Any object with ``evaluate(record)`` returning a ``.total`` of shape (M,) is a reward; a total of another
+    shape, or with NaN / inf, raises ValueError naming the reward."""
+    breakdown = reward.evaluate(record)
+    rewards = np.array(breakdown.total, dtype=np.float64)
+    n_agents = record.q_act.shape[0]
+    if rewards.shape != (n_agents,) or not np.all(np.isfinite(rewards)):
+        raise ValueError(f"reward {getattr(reward, 'name', type(reward).__name__)!r} returned total of shape "
+                         f"{rewards.shape} (finite: {bool(np.all(np.isfinite(rewards)))}); expected finite ({n_agents},)")
+    return rewards, breakdown
 
 
 def _freeze_weights(weights: Mapping[str, Mapping[str, float]]) -> Weights:

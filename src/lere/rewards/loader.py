@@ -21,7 +21,7 @@ from collections.abc import Sequence
 from functools import lru_cache
 from pathlib import Path
 
-from lere.env.record import StepRecord
+from lere.record import StepRecord
 from lere.rewards.hybrid import HybridReward, RewardEvaluationError
 from lere.rewards.screening import STAGES, RewardRejected, exec_restricted, screen_static
 from lere.rewards.synthetic import synthetic_records

@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from lere.config import RadioParams, ScenarioConfig
-from lere.env.record import StepRecord
+from lere.record import StepRecord
 
 __all__ = ["synthetic_records"]
 
