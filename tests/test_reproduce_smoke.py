@@ -29,7 +29,7 @@ def test_every_experiment_has_tables_figures_and_finite_cells(smoke_run):
             assert (smoke_run / rel).stat().st_size > 1000, rel
     expected_figures = {"train_se.png", "train_per.png", "test_matched.png", "test_mismatched.png",
                         "traj_lere_fm.png", "traj_lere_im.png", "reward_transfer.png"}
-    assert expected_figures <= {p.name for p in (smoke_run / "figures").glob("*.png")}
+    assert expected_figures <= {p.name for p in (smoke_run / "layout_0" / "figures").glob("*.png")}
 
 
 def test_report_sets_paper_values_beside_ours(smoke_run):
@@ -60,7 +60,7 @@ def test_claims_table_opens_the_report_and_matches_the_stored_samples(smoke_run)
     assert md.index("## Claims of the paper") < md.index("## Discussion")
     summary = json.loads((smoke_run / "summary.json").read_text())
     claims = {c["claim"]: c for c in summary["claims"]}
-    assert len(claims) == 17 and {c["verdict"] for c in claims.values()} <= {HOLDS, FAILS, OPEN, MISSING}
+    assert len(claims) == 18 and {c["verdict"] for c in claims.values()} <= {HOLDS, FAILS, OPEN, MISSING}
     for claim in claims.values():
         assert f"| {claim['claim']} | {claim['paper']} | {claim['ours']} | {claim['rule']} | {claim['verdict']} |" in md
     # the offline designer queries no LLM: the efficiency rows say so instead of a verdict
@@ -89,7 +89,8 @@ def test_reproduce_with_an_llm_designer_counts_its_requests(tmp_path, monkeypatc
     table = ExperimentOutput.load(out / "experiments" / "efficiency.json").tables[0]
     rows = {row[0]: dict(zip(table.columns, row)) for row in table.rows}
     for variant, folder in (("LERE", "lere"), ("EUREKA", "eureka")):
-        assert rows[variant]["LLM queries"] == len(list((out / "evolution" / folder / "llm").glob("request_*.json")))
+        assert rows[variant]["LLM queries"] == len(list((out / "layout_0" / "evolution" / folder / "llm").glob(
+            "request_*.json")))
     assert rows["LERE"]["LLM queries"] + rows["EUREKA"]["LLM queries"] == len(server.requests)
     per_request = 100 + len(GOOD_REPLY) // 4  # the scripted server's usage record
     assert rows["LERE"]["tokens"] + rows["EUREKA"]["tokens"] == per_request * len(server.requests)

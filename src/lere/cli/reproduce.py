@@ -9,6 +9,10 @@ so an interrupted run continues where it stopped when given the same --out. Exam
     lere reproduce --designer openai --base-url http://127.0.0.1:8000/v1 --model qwen --out reproduce-llm
     lere reproduce --preset paper --backend ray --address HOST:6379 # training jobs on a Ray cluster
 
+With the default --ue-layout fixed, every experiment but the flight study runs once per fixed user layout
+(the preset's layout seeds, or --layout-seeds) in OUT/layout_<seed>/, each with its own report, and OUT/report.md
+pools them; Table cross_eval also runs with a new layout every episode (OUT/episode/, "beyond the paper").
+
 The report opens with the paper's claims, each with the paper's figure, ours with its 95 % interval and a
 verdict computed from the intervals (also in OUT/summary.json). The reward-evolution experiments (ablation,
 efficiency) use the offline designer (not an LLM) unless --designer openai (or --base-url) points them at an
@@ -21,8 +25,7 @@ import argparse
 import dataclasses
 import sys
 
-from lere.cli import (EXIT_INTERRUPTED, add_common_arguments, add_designer_arguments, add_layout_arguments, configured,
-                      designer_changes, seed_of)
+from lere.cli import EXIT_INTERRUPTED, add_common_arguments, add_designer_arguments, configured, designer_changes, seed_of
 from lere.config import FLIGHT_PROFILES
 
 
@@ -36,7 +39,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--flight-profile", choices=tuple(FLIGHT_PROFILES), default=None,
                         help="flight-controller profile of the learning experiments (default: the config's, else "
                              "paper); the flight-error study always reports both")
-    add_layout_arguments(parser)
+    parser.add_argument("--ue-layout", choices=("fixed", "episode"), default="fixed",
+                        help="user layouts: fixed (the paper's reading, the default: each experiment once per layout "
+                             "seed, one layout kept for training and testing, pooled in the report, plus Table "
+                             "cross_eval with a new layout every episode beyond the paper) or episode (only that)")
+    parser.add_argument("--layout-seeds", type=int, nargs="+", default=None, metavar="N",
+                        help="seeds of the fixed layouts (default: the preset's; smoke and quick 0, paper 0 1 2)")
     add_designer_arguments(parser)
     parser.add_argument("--backend", choices=("local", "ray"), default="local",
                         help="where training jobs run: local processes (the preset's worker count) or Ray tasks "
@@ -62,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         reproduce(preset=args.preset, out=out, only=args.only, config=with_designer(args), seed=seed_of(args),
                   progress=not args.no_progress, force=args.force, backend=args.backend, address=args.address,
-                  workers=args.workers)
+                  workers=args.workers, ue_layout=args.ue_layout, layout_seeds=args.layout_seeds)
     except KeyboardInterrupt:
         print(f"lere reproduce: interrupted; finished experiments are kept in {out / 'experiments'}: run the same "
               "command again to continue", file=sys.stderr)

@@ -173,9 +173,9 @@ def _efficiency_claims(efficiency: ExperimentOutput | None) -> list[Claim]:
             rows.append(Claim(claim, figure, "no efficiency experiment in this report", "--", MISSING))
             continue
         col, queries = table.columns.index(column), table.columns.index("LLM queries")
-        counts = {row[0]: int(row[col]) for row in table.rows}
+        counts = {row[0]: row[col] for row in table.rows}  # means over layouts when pooled
         lere, eureka = counts["LERE"], counts["EUREKA"]
-        if sum(int(row[queries]) for row in table.rows) == 0:
+        if sum(row[queries] for row in table.rows) == 0:
             rows.append(Claim(claim, figure, f"{lere:,} vs {eureka:,} (offline designer: no LLM queried)", "count",
                               MISSING))
             continue
@@ -191,6 +191,9 @@ def compute_claims(outputs: Mapping[str, ExperimentOutput]) -> list[Claim]:
     rows = _cross_eval_claims(cross) + _ablation_claims(ablation) + _efficiency_claims(outputs.get("efficiency"))
     rows.append(compare("LERE-FM beats K-means-PPA (FM tests, N = 6)", "Fig. test-1 (not tabulated)",
                         "LERE-FM:fm", "K-means-PPA:fm", cross))
+    if "cross_eval_episode" in outputs:  # beyond the paper: a new user layout every episode
+        rows.append(compare("LERE-FM beats K-means-PPA with a new user layout every episode (beyond the paper)",
+                            "not studied", "LERE-FM:fm", "K-means-PPA:fm", outputs["cross_eval_episode"].samples))
     return rows
 
 

@@ -33,14 +33,15 @@ def cross_eval_rows(per_method: dict[str, dict[str, list[dict]]]) -> list[list]:
     return rows
 
 
-def _kmeans_ppa_sample(ctx: ReproContext, like) -> dict:
-    """K-means-PPA's FM-test S_ep on the test seeds of the training job ``like``."""
+def _kmeans_ppa(like) -> tuple[dict, list]:
+    """K-means-PPA on the FM tests of the training job ``like``: its sample and its table row."""
     from lere.baselines import POLICIES
     from lere.marl import evaluate
 
     ev = evaluate(POLICIES["kmeans-ppa"](), like.config.scenario, motion="fm", episodes=like.eval_episodes,
                   seed=like.eval_seed)
-    return {"test_seeds": [int(s) for s in ev.seeds], "S_ep": [[float(x) for x in ev.S_ep]]}
+    row = ["K-means-PPA", "--", "--", ev.S_ep_mean, "--", ev.PER_ep_mean, "--", "--", "--", "--", "--"]
+    return {"test_seeds": [int(s) for s in ev.seeds], "S_ep": [[float(x) for x in ev.S_ep]]}, row
 
 
 def run(ctx: ReproContext) -> ExperimentOutput:
@@ -49,13 +50,14 @@ def run(ctx: ReproContext) -> ExperimentOutput:
     per_method = {method: {motion: [results[jobs[(method, motion, s)].key] for s in ctx.preset.seeds]
                            for motion in ("im", "fm")} for method in METHOD_REWARDS}
     out = ExperimentOutput(key="cross_eval", title="Matched and mismatched tests at N=6 (Table cross_eval)")
+    kmeans_sample, kmeans_row = _kmeans_ppa(jobs[("LERE", "fm", ctx.preset.seeds[0])])
     out.tables.append(Table(
         name="cross_eval",
         caption="S_ep,IM / S_ep,FM [bit/s/Hz], PER_ep under FM tests, Delta_drop = (S_IM - S_FM)/S_IM of the "
                 "IM-trained policy, Delta_gain = (S_FM(FM-trained) - S_FM(IM-trained))/S_FM(IM-trained) [%]",
         columns=["policy", "S_IM", "S_IM paper", "S_FM", "S_FM paper", "PER_ep", "PER_ep paper",
                  "Delta_drop %", "Delta_drop % paper", "Delta_gain %", "Delta_gain % paper"],
-        rows=[[("--" if v is None else v) for v in row] for row in cross_eval_rows(per_method)]))
+        rows=[[("--" if v is None else v) for v in row] for row in cross_eval_rows(per_method)] + [kmeans_row]))
     # per-layout S_ep for the claims table: every trained policy under both tests, and K-means-PPA on the
     # same test seeds (the paper's non-MARL reference, Fig. test-1)
     for method in METHOD_REWARDS:
@@ -63,7 +65,8 @@ def run(ctx: ReproContext) -> ExperimentOutput:
             trained = [jobs[(method, motion, s)] for s in ctx.preset.seeds]
             for test in tests:
                 out.samples[f"{method}-{motion.upper()}:{test}"] = s_ep_sample(trained, results, test)
-    out.samples["K-means-PPA:fm"] = _kmeans_ppa_sample(ctx, jobs[("LERE", "fm", ctx.preset.seeds[0])])
+    out.samples["K-means-PPA:fm"] = kmeans_sample
     out.notes.append(f"Our values pool {ctx.preset.eval_episodes} test episodes (fixed test seeds) of each of "
-                     f"{len(ctx.preset.seeds)} training seeds.")
+                     f"{len(ctx.preset.seeds)} training seeds; K-means-PPA (not trained, the paper's non-MARL "
+                     "reference of Fig. test-1) on the same FM tests.")
     return out

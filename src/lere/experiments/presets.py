@@ -56,6 +56,9 @@ class ReproducePreset:
     whose winner seeds the FM-scored search"""
     workers: int
     """parallel training jobs"""
+    layout_seeds: tuple[int, ...] = (0,)
+    """the fixed user layouts of the paper's reading (``ScenarioConfig.layout_seed``): every experiment but the
+    flight study runs once per layout, and the report pools them (docs/design.md "Reproduction")"""
     maddpg: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
     """MaddpgConfig fields this budget overrides (the paper's values stay where it overrides none)"""
 
@@ -81,7 +84,7 @@ PRESETS: dict[str, ReproducePreset] = {
         seeds=(0, 1, 2), eval_episodes=20, antennas=(2, 4, 6, 8, 10), scales=((3, 8), (4, 10), (5, 12), (6, 16)),
         flight_preset="paper", lere_iterations=3, lere_candidates=3, eureka_iterations=5, eureka_candidates=16,
         evolution_episodes=1500, oracle_layouts=5, oracle_generations=40, oracle_static_generations=200, workers=2,
-        maddpg=_PAPER_LEARNER),
+        layout_seeds=(0, 1, 2), maddpg=_PAPER_LEARNER),
 }
 
 

@@ -22,12 +22,13 @@ from lere.experiments import (ablation, antennas, convergence, cross_eval, effic
                               trajectories, transfer)
 from lere.experiments.claims import compute_claims
 from lere.experiments.core import ExperimentOutput, ReproContext
+from lere.experiments.layouts import EPISODE_FOLDER, LAYOUT_FREE, READINGS, layout_folder, pool, reading_config
 from lere.experiments.presets import get_preset
 from lere.experiments.report import environment_info, write_report
 from lere.io import atomic_write_json
 from lere.jobs import check_backend
 
-__all__ = ["EXPERIMENTS", "reproduce", "discussion"]
+__all__ = ["EXPERIMENTS", "BEYOND", "reproduce", "discussion", "beyond_the_paper"]
 
 # key -> the function that runs it; the paper's order (Section IV, then VIII-B..E), then ours.
 EXPERIMENTS: dict[str, Callable[[ReproContext], ExperimentOutput]] = {
@@ -41,6 +42,8 @@ EXPERIMENTS: dict[str, Callable[[ReproContext], ExperimentOutput]] = {
     "transfer": transfer.run,
     "oracle": oracle.run,
 }
+BEYOND = "cross_eval_episode"
+"""key of the report's "beyond the paper" section: Table cross_eval with a new user layout every episode"""
 
 
 def _table(outputs: dict[str, ExperimentOutput], key: str, name: str):
@@ -50,10 +53,22 @@ def _table(outputs: dict[str, ExperimentOutput], key: str, name: str):
     return next((t for t in exp.tables if t.name == name), None)
 
 
-def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str, learner: str = "shared") -> list[str]:
+def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str, learner: str = "shared",
+               readings: Sequence[str] = ()) -> list[str]:
     """Plain statements of how our setting differs from the paper's (the claims themselves are judged in the
-    claims table, :mod:`lere.experiments.claims`)."""
+    claims table, :mod:`lere.experiments.claims`); ``readings``: the passes' folders (``layout_<seed>`` or
+    ``episode``)."""
     lines = []
+    fixed = [r for r in readings if r != EPISODE_FOLDER]
+    if fixed:
+        lines.append(f"User layouts: the paper's reading, {len(fixed)} fixed layout(s) ({', '.join(fixed)}), each "
+                     "kept for training and testing (test episodes vary the initial UAV states and the radio draws; "
+                     "the paper only says the UEs are randomly distributed). "
+                     + ("Tables are means over the layouts; the claims pool every layout's test seeds, paired per "
+                        "layout and test seed." if len(fixed) > 1 else ""))
+    elif readings:
+        lines.append("User layouts: a new layout every training and test episode (generalisation over layouts, "
+                     "beyond the paper's setting).")
     if learner == "paper":
         lines.append("Learner: the paper's MADDPG (Section VI-B: one actor and one centralized critic per UAV, the "
                      "Table's gamma, tau, batch and buffer).")
@@ -104,11 +119,42 @@ def _preset_dict(budget) -> dict:
     return {f.name: plain(getattr(budget, f.name)) for f in dataclasses.fields(budget)}
 
 
+def _run_one(ctx: ReproContext, key: str, label: str) -> ExperimentOutput:
+    """Experiment ``key`` in ``ctx.out`` (loaded when it finished before)."""
+    path = ctx.out / "experiments" / f"{key}.json"
+    if path.is_file():
+        return ExperimentOutput.load(path)
+    if ctx.progress:
+        print(f"{label} {key} ({ctx.out})", flush=True)
+    t0 = time.perf_counter()
+    result = EXPERIMENTS[key](ctx)
+    result.wall_time_s = time.perf_counter() - t0
+    result.save(path)
+    return result
+
+
+def _stored(folder: Path, key: str) -> ExperimentOutput | None:
+    path = folder / "experiments" / f"{key}.json"
+    return ExperimentOutput.load(path) if path.is_file() else None
+
+
+def _save_if_changed(output: ExperimentOutput, path: Path) -> None:
+    """Derived outputs (the pooled ones) are rewritten only when they change, so a rerun leaves them alone."""
+    if not path.is_file() or json.loads(path.read_text(encoding="utf-8")) != json.loads(json.dumps(output.to_json())):
+        output.save(path)
+
+
 def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: Sequence[str] | None = None,
               config: LereConfig | None = None, seed: int = 0, progress: bool = True,
               force: bool = False, backend: str = "local", address: str = "",
-              workers: int | None = None) -> dict[str, ExperimentOutput]:
+              workers: int | None = None, ue_layout: str = "fixed",
+              layout_seeds: Sequence[int] | None = None) -> dict[str, ExperimentOutput]:
     """Run the selected experiments (all by default) under ``preset`` and write ``report.md``/``.html``.
+
+    ``ue_layout="fixed"`` (the paper's reading) runs every experiment but the flight study once per user layout
+    of ``layout_seeds`` (default: the preset's), each in ``out/layout_<seed>/`` with its own report, pools them in
+    ``out/report.md`` (:mod:`lere.experiments.layouts`) and adds Table cross_eval with a new layout every episode
+    (``out/episode/``) as a "beyond the paper" section. ``"episode"`` runs that reading alone.
 
     Training jobs and the evolution runs' candidates run on ``backend`` (:mod:`lere.jobs`: "local"
     processes, or "ray", on the cluster at ``address`` when given), at most ``workers`` at once (default:
@@ -116,11 +162,17 @@ def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: 
     resume on another backend.
     """
     check_backend(backend)
+    if ue_layout not in READINGS:
+        raise ValueError(f"ue_layout must be one of {list(READINGS)}, got {ue_layout!r}")
     budget = get_preset(preset)
     if workers is not None:
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         budget = dataclasses.replace(budget, workers=workers)
+    layouts = tuple(budget.layout_seeds if layout_seeds is None else layout_seeds)
+    if not layouts or len(set(layouts)) != len(layouts) or any(
+            isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in layouts):
+        raise ValueError(f"layout_seeds must be distinct non-negative integers, got {list(layouts)}")
     selected = list(EXPERIMENTS) if not only else list(only)
     unknown = [k for k in selected if k not in EXPERIMENTS]
     if unknown:
@@ -131,46 +183,79 @@ def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: 
 
         openai_api_key(base.evolution)  # no key for the evolution runs: say so before hours of other experiments
     out = Path(out)
-    stamp = {"preset": preset, "seed": seed, "config": config_to_dict(base)}
+    stamp = {"preset": preset, "seed": seed, "config": config_to_dict(base), "ue_layout": ue_layout,
+             "layout_seeds": list(layouts) if ue_layout == "fixed" else []}
     stamp_path = out / "reproduce.json"
     if stamp_path.is_file() and not force:
         previous = json.loads(stamp_path.read_text(encoding="utf-8"))
         if previous != stamp:
-            raise FileExistsError(f"out: {out} holds a reproduction with another preset, seed or configuration; "
-                                  "choose another --out or pass --force to start it anew")
-    if force and (out / "experiments").is_dir():
-        for stale in (out / "experiments").glob("*.json"):
+            raise FileExistsError(f"out: {out} holds a reproduction with another preset, seed, configuration or "
+                                  "layouts; choose another --out or pass --force to start it anew")
+    if force:
+        for stale in out.glob("**/experiments/*.json"):
             stale.unlink()
     atomic_write_json(stamp_path, stamp)
-    ctx = ReproContext(preset=budget, base=base, out=out, seed=seed, progress=progress, backend=backend,
-                       address=address)
+
+    def context(folder: Path, layout_seed: int | None) -> ReproContext:
+        return ReproContext(preset=budget, base=reading_config(base, layout_seed), out=folder, seed=seed,
+                            progress=progress, backend=backend, address=address)
+
+    passes = {layout_folder(s): s for s in layouts} if ue_layout == "fixed" else {EPISODE_FOLDER: None}
+    contexts = {name: context(out / name, s) for name, s in passes.items()}
+    beyond = context(out / EPISODE_FOLDER, None) if ue_layout == "fixed" and "cross_eval" in selected else None
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
-    outputs: dict[str, ExperimentOutput] = {}
     for i, key in enumerate(selected, 1):
-        path = out / "experiments" / f"{key}.json"
-        if path.is_file():
-            outputs[key] = ExperimentOutput.load(path)
+        label = f"[{i}/{len(selected)}]"
+        if key in LAYOUT_FREE:
+            _run_one(context(out, None), key, label)
             continue
-        if progress:
-            print(f"[{i}/{len(selected)}] {key}", flush=True)
-        t0 = time.perf_counter()
-        result = EXPERIMENTS[key](ctx)
-        result.wall_time_s = time.perf_counter() - t0
-        result.save(path)
-        outputs[key] = result
+        for ctx in contexts.values():
+            _run_one(ctx, key, label)
+        if key == "cross_eval" and beyond is not None:
+            _run_one(beyond, key, f"{label} beyond the paper:")
+    # The reports cover every finished experiment in the folders, so pieces run with --only add up.
+    learner = context(out, None).config().maddpg.learner
+    header = _header(preset, seed, base, budget, started)
+    per_pass: dict[str, dict[str, ExperimentOutput]] = {}
+    for name in passes:
+        found = {k: o for k in EXPERIMENTS if k not in LAYOUT_FREE and (o := _stored(out / name, k)) is not None}
+        per_pass[name] = found
+        write_report(out / name, list(found.values()),
+                     {**header, "title": f"LERE reproduction report, {name}",
+                      "total_wall_time_s": sum(o.wall_time_s for o in found.values())},
+                     discussion(found, preset, base.evolution.designer, learner, readings=[name]), compute_claims(found))
+    outputs: dict[str, ExperimentOutput] = {}
+    for key in EXPERIMENTS:
+        if key in LAYOUT_FREE:
+            if (o := _stored(out, key)) is not None:
+                outputs[key] = o
+        elif all(key in found for found in per_pass.values()):
+            outputs[key] = pool({name: found[key] for name, found in per_pass.items()})
+            _save_if_changed(outputs[key], out / "experiments" / f"{key}.json")
+    episode_cross = _stored(out / EPISODE_FOLDER, "cross_eval") if ue_layout == "fixed" else None
+    if episode_cross is not None:
+        outputs[BEYOND] = beyond_the_paper(pool({EPISODE_FOLDER: episode_cross}))
+        _save_if_changed(outputs[BEYOND], out / "experiments" / f"{BEYOND}.json")
+    header["total_wall_time_s"] = sum(o.wall_time_s for o in outputs.values())
+    write_report(out, list(outputs.values()), header,
+                 discussion(outputs, preset, base.evolution.designer, learner, readings=list(passes)),
+                 compute_claims(outputs))
+    return outputs
+
+
+def beyond_the_paper(cross_eval: ExperimentOutput) -> ExperimentOutput:
+    """Table cross_eval with a new user layout every episode, as the report's "beyond the paper" section."""
+    return dataclasses.replace(
+        cross_eval, key=BEYOND,
+        title="Beyond the paper: Table cross_eval with a new user layout every episode (generalisation over layouts)",
+        notes=[*cross_eval.notes, "Every training and test episode draws its own user layout: the policies must "
+               "generalise over layouts, which the paper's fixed-layout setting does not ask."])
+
+
+def _header(preset: str, seed: int, base: LereConfig, budget, started: str) -> dict:
     label = ("PAPER-SCALE RESULT" if preset == "paper" else
              f"{preset.upper()}-PRESET RESULT: small budgets for a fast check, not the paper's scale")
-    header = {"title": "LERE reproduction report", "label": label, "preset": preset, "seed": seed,
-              "designer": base.evolution.designer + (" (not an LLM)" if base.evolution.designer == "offline" else ""),
-              "started": started, "total_wall_time_s": sum(o.wall_time_s for o in outputs.values()),
-              "environment": environment_info(),
-              "config_toml": tomli_w.dumps({**config_to_dict(base), "preset": _preset_dict(budget)})}
-    # The report covers every finished experiment in the folder, so pieces run with --only add up.
-    for key in EXPERIMENTS:
-        path = out / "experiments" / f"{key}.json"
-        if key not in outputs and path.is_file():
-            outputs[key] = ExperimentOutput.load(path)
-    ordered = [outputs[k] for k in EXPERIMENTS if k in outputs]
-    write_report(out, ordered, header, discussion(outputs, preset, base.evolution.designer,
-                                                  ctx.config().maddpg.learner), compute_claims(outputs))
-    return outputs
+    return {"title": "LERE reproduction report", "label": label, "preset": preset, "seed": seed,
+            "designer": base.evolution.designer + (" (not an LLM)" if base.evolution.designer == "offline" else ""),
+            "started": started, "total_wall_time_s": 0.0, "environment": environment_info(),
+            "config_toml": tomli_w.dumps({**config_to_dict(base), "preset": _preset_dict(budget)})}
