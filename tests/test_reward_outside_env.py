@@ -144,6 +144,10 @@ def test_term_statistics_flat_form_round_trips_and_averages():
     assert mean.agent_return == Moments(3.0, 1.0)
     assert mean.components[("local", "l")] == Moments(2.0, 0.5)
     assert mean.metrics["PER"] == Moments(pytest.approx(0.2), pytest.approx(0.02))
+    # a periodic-evaluation row stored by an earlier version (state metrics as unweighted 'metric:' local terms)
+    old = TermStatistics.from_row({"return": 1.0, "local/metric:PER/mean": 0.2, "local/metric:PER/var": 0.01,
+                                   "local/l/mean": 3.0})
+    assert old.metrics == {"PER": Moments(0.2, 0.01)} and old.components == {("local", "l"): Moments(3.0, 0.0)}
     with pytest.raises(ValueError, match="return"):
         TermStatistics.from_row({"S_ep": 1.0})
     with pytest.raises(ValueError, match="at least one"):

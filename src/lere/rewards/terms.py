@@ -85,6 +85,8 @@ class TermStatistics:
             moments = Moments(float(value), float(row.get(f"{parts[0]}/{parts[1]}/var", 0.0)))
             if parts[0] == "metric":
                 metrics[parts[1]] = moments
+            elif parts[1].startswith("metric:"):  # rows stored before the metrics had their own kind
+                metrics[parts[1].split(":", 1)[1]] = moments
             else:
                 components[(parts[0], parts[1])] = moments
         return cls(Moments(float(row["return"]), float(row.get("return_var", 0.0))), components, metrics)
