@@ -62,22 +62,26 @@ def compare(runs: Mapping[str, Sequence[str | Path]], baselines: Sequence[str], 
     from lere.baselines import make_policy
 
     per_layout: dict[str, np.ndarray] = {}
+    per_layout_per: dict[str, np.ndarray] = {}
     rows: list[dict[str, Any]] = []
     for name in baselines:
         res = evaluate(make_policy(name), scenario, motion=motion, seeds=seeds, realizations=realizations)
-        per_layout[name] = res.S_ep
+        per_layout[name], per_layout_per[name] = res.S_ep, res.PER_ep
         rows.append({"policy": name, "training_seeds": 0, "S_ep": res.S_ep_mean, "S_ep_ci95": list(res.S_ep_ci),
-                     "PER_ep": res.PER_ep_mean, "stacked_fraction": res.summary()["stacked_fraction"],
+                     "PER_ep": res.PER_ep_mean, "PER_ep_ci95": list(res.PER_ep_ci),
+                     "stacked_fraction": res.summary()["stacked_fraction"],
                      "closest_pair_median": res.summary()["closest_pair_median"], "per_seed_S_ep": None})
     for label, dirs in runs.items():
         results = _evaluate_runs(dirs, motion, seeds, realizations)
         s = np.stack([r.S_ep for r in results])                         # (training seeds, layouts)
         closest = np.concatenate([r.closest_pair for r in results])
         per_layout[label] = s.mean(axis=0)
+        per_layout_per[label] = np.stack([r.PER_ep for r in results]).mean(axis=0)
         seed_means = s.mean(axis=1)
         rows.append({"policy": label, "training_seeds": len(results), "S_ep": float(s.mean()),
                      "S_ep_ci95": list(t_interval(per_layout[label])),
                      "PER_ep": float(np.mean([r.PER_ep_mean for r in results])),
+                     "PER_ep_ci95": list(t_interval(per_layout_per[label])),
                      "stacked_fraction": float(np.mean(closest < 50.0)),
                      "closest_pair_median": float(np.median(closest)),
                      "per_seed_S_ep": seed_means.tolist(),
@@ -86,25 +90,30 @@ def compare(runs: Mapping[str, Sequence[str | Path]], baselines: Sequence[str], 
         for row in rows:
             row[f"diff_vs_{reference}"] = paired_difference(per_layout[row["policy"]], per_layout[reference])
     return {"motion": motion, "seeds": [int(s) for s in seeds], "reference": reference, "rows": rows,
-            "per_layout_S_ep": {k: v.tolist() for k, v in per_layout.items()}}
+            "per_layout_S_ep": {k: v.tolist() for k, v in per_layout.items()},
+            "per_layout_PER_ep": {k: v.tolist() for k, v in per_layout_per.items()}}
 
 
 def _fmt(pair: Any) -> str:
     return "--" if pair is None or any(np.isnan(pair)) else f"[{pair[0]:.2f}, {pair[1]:.2f}]"
 
 
+def _fmt3(pair: Any) -> str:
+    return "--" if pair is None or any(np.isnan(pair)) else f"[{pair[0]:.3f}, {pair[1]:.3f}]"
+
+
 def markdown(result: Mapping[str, Any]) -> str:
     """The comparison as a markdown table."""
     ref = result["reference"]
     lines = [f"| policy | training seeds | S_ep {result['motion'].upper()} [95 % CI over layouts] | per-seed S_ep | "
-             f"PER_ep | stacked (< 50 m) | median closest pair [m] | paired diff vs {ref} [95 % CI] |",
+             f"PER_ep [95 % CI] | stacked (< 50 m) | median closest pair [m] | paired diff vs {ref} [95 % CI] |",
              "|---|---|---|---|---|---|---|---|"]
     for row in result["rows"]:
         diff = row.get(f"diff_vs_{ref}")
         seeds = "--" if row["per_seed_S_ep"] is None else ", ".join(f"{v:.2f}" for v in row["per_seed_S_ep"])
         diff_text = "--" if diff is None else f"{diff['mean']:+.2f} {_fmt(diff['ci95'])}"
         lines.append(f"| {row['policy']} | {row['training_seeds']} | {row['S_ep']:.2f} {_fmt(row['S_ep_ci95'])} | "
-                     f"{seeds} | {row['PER_ep']:.3f} | {100 * row['stacked_fraction']:.0f} % | "
+                     f"{seeds} | {row['PER_ep']:.3f} {_fmt3(row.get('PER_ep_ci95'))} | {100 * row['stacked_fraction']:.0f} % | "
                      f"{row['closest_pair_median']:.0f} | {diff_text} |")
     return "\n".join(lines) + "\n"
 
