@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from lere.experiments.core import METHOD_REWARDS, ExperimentOutput, ReproContext, Table
