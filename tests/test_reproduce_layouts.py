@@ -87,3 +87,17 @@ def test_reproduce_runs_each_layout_pools_them_and_adds_the_episode_reading(tmp_
         reproduce(preset="smoke", out=tmp_path / "bad", layout_seeds=[1, 1], progress=False)
     with pytest.raises(ValueError, match="ue_layout"):
         reproduce(preset="smoke", out=tmp_path / "bad", ue_layout="sometimes", progress=False)
+
+
+def test_cli_episode_reading_runs_that_reading_alone(tmp_path):
+    from lere.cli import main
+
+    out = tmp_path / "e"
+    assert main(["reproduce", "--preset", "smoke", "--only", "cross_eval", "--ue-layout", "episode", "--out",
+                 str(out), "--no-progress"]) == 0
+    assert (out / "episode" / "experiments" / "cross_eval.json").is_file()
+    assert not list(out.glob("layout_*")) and not (out / "experiments" / "cross_eval_episode.json").exists()
+    md = (out / "report.md").read_text()
+    assert "a new layout every training and test episode" in md and "Beyond the paper" not in md
+    assert main(["reproduce", "--preset", "smoke", "--only", "cross_eval", "--layout-seeds", "-1", "--out",
+                 str(tmp_path / "neg"), "--no-progress"]) == 2
