@@ -63,9 +63,15 @@ class ReproducePreset:
     """MaddpgConfig fields this budget overrides (the paper's values stay where it overrides none)"""
 
 
-# smoke and quick train the default (shared) learner; paper trains the paper's MADDPG (Section VI-B, the
-# Table's values), which its report says.
+# smoke and quick train the default (shared) learner (quick with a stronger anchor, below); paper trains the
+# paper's MADDPG (Section VI-B, the Table's values), which its report says.
 _PAPER_LEARNER = MappingProxyType(dict(PAPER_MADDPG))
+# A quick training makes ~140 critic updates: the critic is then too young for its action gradient, which at the
+# default anchor (0.02, chosen on 600-episode runs) saturated actors and stacked the UAVs in a corner within the
+# budget (LERE-FM seed 0 on layout 0: S_ep 1.05). A five times stronger anchor keeps the actor near its prior
+# while it improves on it: every trained policy of the quick cross_eval then scored 4.9-5.7 (docs/design.md
+# "Learner", anchor).
+_SHORT_BUDGET = MappingProxyType({"anchor_weight": 0.1})
 
 
 PRESETS: dict[str, ReproducePreset] = {
@@ -78,7 +84,8 @@ PRESETS: dict[str, ReproducePreset] = {
         name="quick", episodes=20, episode_length=40, realizations=64, eval_realizations=200, seeds=(0, 1),
         eval_episodes=4, antennas=(4, 6, 8), scales=((3, 8), (4, 10), (6, 16)), flight_preset="quick",
         lere_iterations=3, lere_candidates=3, eureka_iterations=2, eureka_candidates=4, evolution_episodes=4,
-        oracle_layouts=2, oracle_generations=4, oracle_static_generations=30, workers=2),
+        oracle_layouts=2, oracle_generations=4, oracle_static_generations=30, workers=2,
+        maddpg=_SHORT_BUDGET),
     "paper": ReproducePreset(
         name="paper", episodes=1500, episode_length=100, realizations=200, eval_realizations=1000,
         seeds=(0, 1, 2), eval_episodes=20, antennas=(2, 4, 6, 8, 10), scales=((3, 8), (4, 10), (5, 12), (6, 16)),

@@ -12,6 +12,7 @@ import dataclasses
 import json
 import time
 from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -54,18 +55,18 @@ def _table(outputs: dict[str, ExperimentOutput], key: str, name: str):
 
 
 def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str, learner: str = "shared",
-               readings: Sequence[str] = ()) -> list[str]:
+               readings: Sequence[str] = (), learner_overrides: Mapping[str, Any] | None = None) -> list[str]:
     """Plain statements of how our setting differs from the paper's (the claims themselves are judged in the
     claims table, :mod:`lere.experiments.claims`); ``readings``: the passes' folders (``layout_<seed>`` or
     ``episode``)."""
     lines = []
     fixed = [r for r in readings if r != EPISODE_FOLDER]
     if fixed:
+        pooled = (" Tables are means over the layouts; the claims pool every layout's test seeds, paired per layout "
+                  "and test seed.") if len(fixed) > 1 else ""
         lines.append(f"User layouts: the paper's reading, {len(fixed)} fixed layout(s) ({', '.join(fixed)}), each "
                      "kept for training and testing (test episodes vary the initial UAV states and the radio draws; "
-                     "the paper only says the UEs are randomly distributed). "
-                     + ("Tables are means over the layouts; the claims pool every layout's test seeds, paired per "
-                        "layout and test seed." if len(fixed) > 1 else ""))
+                     f"the paper only says the UEs are randomly distributed).{pooled}")
     elif readings:
         lines.append("User layouts: a new layout every training and test episode (generalisation over layouts, "
                      "beyond the paper's setting).")
@@ -77,6 +78,9 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str,
                      "agent-centred twin critic shared by the UAVs (TD3 target), actions as residuals on a "
                      "decentralized K-means-PPA rule each UAV computes from its own observation, which an anchor "
                      "keeps them near (docs/design.md \"Learner\"). The 'paper' preset trains the paper's MADDPG.")
+        if learner_overrides:
+            lines.append(f"This preset sets {', '.join(f'{k} = {v}' for k, v in learner_overrides.items())} on that "
+                         "learner (lere.experiments.presets says why).")
     if preset != "paper":
         lines.append(f"This is a '{preset}' preset result: small training budgets, shorter episodes and fewer Monte "
                      "Carlo realizations than the paper (see the preset in the configuration section). Absolute "
@@ -223,7 +227,8 @@ def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: 
         write_report(out / name, list(found.values()),
                      {**header, "title": f"LERE reproduction report, {name}",
                       "total_wall_time_s": sum(o.wall_time_s for o in found.values())},
-                     discussion(found, preset, base.evolution.designer, learner, readings=[name]), compute_claims(found))
+                     discussion(found, preset, base.evolution.designer, learner, readings=[name],
+                                learner_overrides=budget.maddpg), compute_claims(found))
     outputs: dict[str, ExperimentOutput] = {}
     for key in EXPERIMENTS:
         if key in LAYOUT_FREE:
@@ -238,7 +243,8 @@ def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: 
         _save_if_changed(outputs[BEYOND], out / "experiments" / f"{BEYOND}.json")
     header["total_wall_time_s"] = sum(o.wall_time_s for o in outputs.values())
     write_report(out, list(outputs.values()), header,
-                 discussion(outputs, preset, base.evolution.designer, learner, readings=list(passes)),
+                 discussion(outputs, preset, base.evolution.designer, learner, readings=list(passes),
+                            learner_overrides=budget.maddpg),
                  compute_claims(outputs))
     return outputs
 
