@@ -1,7 +1,8 @@
 """Regenerate every table and figure of the paper's experiments and write report.md / report.html.
 
-The report sets our numbers beside the paper's. Finished experiments are kept in OUT/experiments/,
-so an interrupted run continues where it stopped when given the same --out. Examples::
+The report sets our numbers beside the paper's. Finished experiments are kept in OUT/layout_<seed>/experiments/
+(and OUT/episode/, OUT/experiments/ for the flight study), so an interrupted run continues where it stopped when
+given the same --out. Examples::
 
     lere reproduce --preset quick --out reproduce-quick          # < 20 min on a 2-core laptop
     lere reproduce --preset paper --out reproduce-paper          # paper scale, resumable
@@ -72,8 +73,8 @@ def run(args: argparse.Namespace) -> int:
                   progress=not args.no_progress, force=args.force, backend=args.backend, address=args.address,
                   workers=args.workers, ue_layout=args.ue_layout, layout_seeds=args.layout_seeds)
     except KeyboardInterrupt:
-        print(f"lere reproduce: interrupted; finished experiments are kept in {out / 'experiments'}: run the same "
-              "command again to continue", file=sys.stderr)
+        print(f"lere reproduce: interrupted; finished experiments are kept under {out}: run the same command again "
+              "to continue", file=sys.stderr)
         return EXIT_INTERRUPTED
     print(f"report: {out / 'report.md'} and {out / 'report.html'}")
     return 0
