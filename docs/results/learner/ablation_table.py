@@ -1,6 +1,6 @@
 """The cumulative ablation from two compare runs on the same held-out seeds: rows, step-to-step paired differences.
 
-    python ablation_table.py    # reads cmp_ablation_a/ and cmp_ablation_b/, writes cmp_ablation_fm/
+    python ablation_table.py    # reads cmp_ablation_a/, _b/ and _c/, writes cmp_ablation_fm/
 """
 import json
 from pathlib import Path
@@ -11,13 +11,14 @@ from lere.experiments.compare import markdown, paired_difference, plot
 from lere.io import atomic_write_json, atomic_write_text
 
 a = json.loads(Path("cmp_ablation_a/comparison.json").read_text())
-b = json.loads(Path("cmp_ablation_b/comparison.json").read_text())
-assert a["seeds"] == b["seeds"] and a["motion"] == b["motion"] == "fm"
-np.testing.assert_array_equal(a["per_layout_S_ep"]["kmeans-ppa"], b["per_layout_S_ep"]["kmeans-ppa"])
-rows = {r["policy"]: r for r in a["rows"] + b["rows"]}
+parts = [json.loads(Path(f"cmp_ablation_{x}/comparison.json").read_text()) for x in "bc"]
+for b in parts:
+    assert a["seeds"] == b["seeds"] and a["motion"] == b["motion"] == "fm"
+    np.testing.assert_array_equal(a["per_layout_S_ep"]["kmeans-ppa"], b["per_layout_S_ep"]["kmeans-ppa"])
+rows = {r["policy"]: r for part in (a, *parts) for r in part["rows"]}
 order = ["kmeans-ppa"] + sorted(k for k in rows if k != "kmeans-ppa")
-per_layout = {**a["per_layout_S_ep"], **b["per_layout_S_ep"]}
-per_layout_per = {**a["per_layout_PER_ep"], **b["per_layout_PER_ep"]}
+per_layout = {k: v for part in (a, *parts) for k, v in part["per_layout_S_ep"].items()}
+per_layout_per = {k: v for part in (a, *parts) for k, v in part["per_layout_PER_ep"].items()}
 merged = {"motion": "fm", "seeds": a["seeds"], "reference": "kmeans-ppa", "rows": [rows[k] for k in order],
           "per_layout_S_ep": {k: per_layout[k] for k in order}, "per_layout_PER_ep": {k: per_layout_per[k] for k in order}}
 steps = order[1:]
