@@ -94,12 +94,8 @@ def compare(runs: Mapping[str, Sequence[str | Path]], baselines: Sequence[str], 
             "per_layout_PER_ep": {k: v.tolist() for k, v in per_layout_per.items()}}
 
 
-def _fmt(pair: Any) -> str:
-    return "--" if pair is None or any(np.isnan(pair)) else f"[{pair[0]:.2f}, {pair[1]:.2f}]"
-
-
-def _fmt3(pair: Any) -> str:
-    return "--" if pair is None or any(np.isnan(pair)) else f"[{pair[0]:.3f}, {pair[1]:.3f}]"
+def _fmt(pair: Any, digits: int = 2) -> str:
+    return "--" if pair is None or any(np.isnan(pair)) else f"[{pair[0]:.{digits}f}, {pair[1]:.{digits}f}]"
 
 
 def markdown(result: Mapping[str, Any]) -> str:
@@ -113,7 +109,7 @@ def markdown(result: Mapping[str, Any]) -> str:
         seeds = "--" if row["per_seed_S_ep"] is None else ", ".join(f"{v:.2f}" for v in row["per_seed_S_ep"])
         diff_text = "--" if diff is None else f"{diff['mean']:+.2f} {_fmt(diff['ci95'])}"
         lines.append(f"| {row['policy']} | {row['training_seeds']} | {row['S_ep']:.2f} {_fmt(row['S_ep_ci95'])} | "
-                     f"{seeds} | {row['PER_ep']:.3f} {_fmt3(row.get('PER_ep_ci95'))} | {100 * row['stacked_fraction']:.0f} % | "
+                     f"{seeds} | {row['PER_ep']:.3f} {_fmt(row.get('PER_ep_ci95'), 3)} | {100 * row['stacked_fraction']:.0f} % | "
                      f"{row['closest_pair_median']:.0f} | {diff_text} |")
     return "\n".join(lines) + "\n"
 

@@ -218,7 +218,7 @@ def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: 
         if key == "cross_eval" and beyond is not None:
             _run_one(beyond, key, f"{label} beyond the paper:")
     # The reports cover every finished experiment in the folders, so pieces run with --only add up.
-    learner = context(out, None).config().maddpg.learner
+    learner = budget.maddpg.get("learner", base.maddpg.learner)
     header = _header(preset, seed, base, budget, started)
     per_pass: dict[str, dict[str, ExperimentOutput]] = {}
     for name in passes:
