@@ -32,8 +32,9 @@ from lere.config import FLIGHT_PROFILES
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser, out_help="output directory (default reproduce-PRESET)")
-    parser.add_argument("--preset", default="quick", choices=("smoke", "quick", "paper"),
-                        help="budget: smoke (CI, minutes), quick (< 20 min, the default), paper (full scale)")
+    parser.add_argument("--preset", default="quick", choices=("smoke", "quick", "standard", "paper"),
+                        help="budget: smoke (CI, minutes), quick (< 20 min, the default), standard (every claim on "
+                             "3 layouts x 3 seeds, ~2 h on 2 cores), paper (full scale)")
     parser.add_argument("--only", nargs="+", metavar="EXPERIMENT", default=None,
                         help="run only these experiments (flight_errors, convergence, antennas, cross_eval, "
                              "trajectories, ablation, efficiency, transfer, oracle; default: all)")
@@ -45,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "seed, one layout kept for training and testing, pooled in the report, plus Table "
                              "cross_eval with a new layout every episode beyond the paper) or episode (only that)")
     parser.add_argument("--layout-seeds", type=int, nargs="+", default=None, metavar="N",
-                        help="seeds of the fixed layouts (default: the preset's; smoke and quick 0, paper 0 1 2)")
+                        help="seeds of the fixed layouts (default: the preset's; smoke and quick 0, standard and paper 0 1 2)")
     add_designer_arguments(parser)
     parser.add_argument("--backend", choices=("local", "ray"), default="local",
                         help="where training jobs run: local processes (the preset's worker count) or Ray tasks "

@@ -13,21 +13,25 @@ from lere.experiments.evolution_runs import best_metrics, best_sample, evolution
 __all__ = ["run"]
 
 
-def _test(result: dict) -> dict[str, float]:
-    return {"S_ep": float(np.mean(result["tests"]["fm"]["S_ep"])), "PER_ep": float(np.mean(result["tests"]["fm"]["PER_ep"]))}
+def _test(results: list[dict]) -> dict[str, float]:
+    """FM-test S_ep / PER_ep over every test episode of every training seed."""
+    return {metric: float(np.mean([r["tests"]["fm"][metric] for r in results])) for metric in ("S_ep", "PER_ep")}
 
 
 def run(ctx: ReproContext) -> ExperimentOutput:
     from lere.rewards import NAMED_REWARDS
 
-    seed = ctx.preset.seeds[0]
-    full = main_jobs(ctx)[("LERE", "fm", seed)]
-    structure = {"Full LERE": full,
-                 "Only Global": ctx.job(f"OnlyGlobal-FM-N6-s{seed}", NAMED_REWARDS["only_global"], "fm", seed),
-                 "Only Local": ctx.job(f"OnlyLocal-FM-N6-s{seed}", NAMED_REWARDS["only_local"], "fm", seed)}
-    results = ctx.run_jobs(list(structure.values()))
-    measured = {name: _test(results[job.key]) for name, job in structure.items()}
-    samples = {f"{name}:fm": s_ep_sample([job], results, "fm") for name, job in structure.items()}
+    # The reward-structure rows train on every seed of the preset, like Table cross_eval; Full LERE is the main
+    # LERE-FM job of each seed (the same key, so it trains once).
+    main = main_jobs(ctx)
+    structure = {"Full LERE": [main[("LERE", "fm", s)] for s in ctx.preset.seeds],
+                 "Only Global": [ctx.job(f"OnlyGlobal-FM-N6-s{s}", NAMED_REWARDS["only_global"], "fm", s)
+                                 for s in ctx.preset.seeds],
+                 "Only Local": [ctx.job(f"OnlyLocal-FM-N6-s{s}", NAMED_REWARDS["only_local"], "fm", s)
+                                for s in ctx.preset.seeds]}
+    results = ctx.run_jobs([job for jobs in structure.values() for job in jobs])
+    measured = {name: _test([results[job.key] for job in jobs]) for name, jobs in structure.items()}
+    samples = {f"{name}:fm": s_ep_sample(jobs, results, "fm") for name, jobs in structure.items()}
     for variant in ("w/o Macro", "w/o Micro", "w/o Logic"):
         evolved = evolution_run(ctx, variant)
         measured[variant] = best_metrics(evolved)
@@ -42,7 +46,8 @@ def run(ctx: ReproContext) -> ExperimentOutput:
                                                   "(Tables ablation, planner_context_ablation)", samples=samples)
     out.tables.append(Table(
         name="ablation", caption="FM-trained, FM-tested S_ep [bit/s/Hz] and PER_ep. Full/Only Global/Only Local "
-                                 "train the paper's R_opt and its parts; w/o rows run our evolution loop without "
+                                 "train the paper's R_opt and its parts on every training seed of the preset "
+                                 "(means over seeds and test episodes); w/o rows run our evolution loop without "
                                  "that feedback and report its best reward's test metrics.",
         columns=["variant", "S_ep", "S_ep paper", "PER_ep", "PER_ep paper"], rows=rows))
     evo_rows = []

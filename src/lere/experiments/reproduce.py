@@ -260,6 +260,8 @@ def beyond_the_paper(cross_eval: ExperimentOutput) -> ExperimentOutput:
 
 def _header(preset: str, seed: int, base: LereConfig, budget, started: str) -> dict:
     label = ("PAPER-SCALE RESULT" if preset == "paper" else
+             "STANDARD-PRESET RESULT: reduced budgets (3 layouts x 3 training seeds), not the paper's scale"
+             if preset == "standard" else
              f"{preset.upper()}-PRESET RESULT: small budgets for a fast check, not the paper's scale")
     return {"title": "LERE reproduction report", "label": label, "preset": preset, "seed": seed,
             "designer": base.evolution.designer + (" (not an LLM)" if base.evolution.designer == "offline" else ""),
