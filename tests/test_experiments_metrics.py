@@ -53,10 +53,20 @@ def test_mean_ci95_matches_t_interval():
 
 
 def test_presets_and_unknown_name():
-    assert {"smoke", "quick", "paper"} <= set(PRESETS)
+    assert {"smoke", "quick", "standard", "paper"} <= set(PRESETS)
     assert get_preset("paper").episode_length == 100
     with pytest.raises(ValueError, match="valid presets"):
         get_preset("huge")
+
+
+@pytest.mark.parametrize("name", ["standard", "paper"])
+def test_claim_presets_carry_the_statistics_the_claims_need(name):
+    # The minimum for a claims table: 3 fixed layouts, 3 training seeds per cross_eval / ablation row,
+    # 20 test episodes, and the paper's N = 6 / (M, K) = (4, 10) setting inside the sweeps.
+    p = get_preset(name)
+    assert len(p.layout_seeds) >= 3 and len(p.seeds) >= 3 and p.eval_episodes >= 20
+    assert 6 in p.antennas and (4, 10) in p.scales
+    assert p.eval_realizations >= p.realizations
 
 
 def test_report_renders_tables_figures_and_round_trips(tmp_path):

@@ -106,3 +106,28 @@ def test_reproduce_with_openai_and_no_key_fails_before_running(tmp_path, monkeyp
     out = tmp_path / "nokey"
     assert main(["reproduce", "--preset", "smoke", "--designer", "openai", "--out", str(out), "--no-progress"]) == 2
     assert "OPENAI_API_KEY" in capsys.readouterr().err and not out.exists()
+
+
+@pytest.mark.slow  # five evolution runs beside the structure rows: ~3 min on 2 cores
+def test_ablation_structure_rows_train_every_seed_of_the_preset(tmp_path, monkeypatch):
+    """Full LERE / Only Global / Only Local rest on every training seed (the claims' paired samples hold one row
+    per seed), and each table cell is the mean over those seeds' test episodes."""
+    import dataclasses
+
+    from lere.experiments.presets import PRESETS
+
+    monkeypatch.setitem(PRESETS, "smoke", dataclasses.replace(PRESETS["smoke"], seeds=(0, 1)))
+    out = tmp_path / "r"
+    assert main(["reproduce", "--preset", "smoke", "--only", "ablation", "--out", str(out), "--no-progress"]) == 0
+    ablation = ExperimentOutput.load(out / "layout_0" / "experiments" / "ablation.json")
+    table = next(t for t in ablation.tables if t.name == "ablation")
+    rows = {row[0]: row for row in table.rows}
+    for variant, label in (("Full LERE", "LERE-FM"), ("Only Global", "OnlyGlobal-FM"), ("Only Local", "OnlyLocal-FM")):
+        sample = ablation.samples[f"{variant}:fm"]
+        assert len(sample["S_ep"]) == 2, variant
+        results = [json.loads(p.read_text()) for p in (out / "layout_0" / "runs").glob("*/result.json")]
+        by_seed = {r["seed"]: r["tests"]["fm"]["S_ep"] for r in results if r["name"].startswith(f"{label}-N6-s")}
+        stored = [by_seed[0], by_seed[1]]
+        assert stored == sample["S_ep"], variant
+        values = [x for seed in stored for x in seed]
+        assert rows[variant][1] == pytest.approx(sum(values) / len(values), rel=1e-12), variant
