@@ -93,8 +93,8 @@ PRESETS: dict[str, ReproducePreset] = {
     # are in docs/results/standard/.
     "standard": ReproducePreset(
         name="standard", episodes=30, episode_length=40, realizations=100, eval_realizations=500, seeds=(0, 1, 2),
-        eval_episodes=20, antennas=(4, 6), scales=((3, 8), (4, 10), (6, 16)), flight_preset="quick",
-        lere_iterations=1, lere_candidates=2, eureka_iterations=2, eureka_candidates=2, evolution_episodes=15,
+        eval_episodes=20, antennas=(4, 6, 8), scales=((3, 8), (4, 10), (6, 16)), flight_preset="quick",
+        lere_iterations=2, lere_candidates=2, eureka_iterations=2, eureka_candidates=2, evolution_episodes=15,
         oracle_layouts=3, oracle_generations=6, oracle_static_generations=40, workers=2, layout_seeds=(0, 1, 2),
         maddpg=_SHORT_BUDGET),
     "paper": ReproducePreset(
