@@ -4,6 +4,7 @@ plain per-agent loop, and its noise, state and configuration."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 
 import numpy as np
 import pytest
@@ -191,6 +192,29 @@ def test_policy_delay_and_twin_critics():
     assert "actor_loss" in second and second["residual_rms"] >= 0.0
     single = SharedMADDPG(SMALL, MaddpgConfig(hidden=(16, 16), twin_critics=False), seed=0)
     assert single.critic.n_agents == 1
+
+
+def test_critic_prefit_holds_the_actor_and_tracks_the_critic_target():
+    # 3 critic-only updates: the actor and its target stay put, the critic target follows the critic by the
+    # soft-update law theta' <- tau theta + (1 - tau) theta'; the 4th update (even, policy_delay 2) is an actor step
+    cfg = dataclasses.replace(TINY, critic_prefit_updates=3, tau=0.3)
+    agent = SharedMADDPG(SMALL, cfg, seed=0)
+    buf = ReplayBuffer(100, 3, agent.obs_dim, agent.action_dim, rng=np.random.default_rng(0))
+    _, steps = _trajectory(SMALL, 1, 6)
+    for (o, *_), (n, *_) in zip(steps[:-1], steps[1:]):
+        buf.add(o, np.zeros((3, 8)), np.ones(3), n)
+    actor, actor_target = copy.deepcopy(agent.actor.state_dict()), copy.deepcopy(agent.actor_target.state_dict())
+    for _ in range(3):
+        target = [t.detach().clone() for t in agent.critic_target.parameters()]
+        assert "actor_loss" not in agent.update(buf.sample(4))
+        for new, old, live in zip(agent.critic_target.parameters(), target, agent.critic.parameters()):
+            torch.testing.assert_close(new, 0.3 * live + 0.7 * old)
+    for k, v in agent.actor.state_dict().items():
+        torch.testing.assert_close(v, actor[k])
+        torch.testing.assert_close(agent.actor_target.state_dict()[k], actor_target[k])
+    assert "actor_loss" in agent.update(buf.sample(4))
+    with pytest.raises(ConfigError, match="critic_prefit_updates"):
+        MaddpgConfig(critic_prefit_updates=-1)
 
 
 def test_state_round_trip_and_learner_mismatch():

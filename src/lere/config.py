@@ -109,6 +109,10 @@ class MaddpgConfig:
     noise_decay_episodes: int = param(500, "episodes of linear decay from start to end std", 1, None)
     twin_critics: bool = param(True, "(shared) TD3 clipped double-Q: two critics, the target takes their minimum")
     policy_delay: int = param(2, "(shared) critic updates per actor and target update (TD3)", 1, None)
+    critic_prefit_updates: int = param(0, "(shared) critic-only updates before the first actor update (the critic "
+                                       "target still tracks the critic): the actor's first gradients then come from "
+                                       "a critic fitted to the prior's data, not a random one; 0: from the first",
+                                       0, None)
     target_noise_std: float = param(0.2, "(shared) target-policy smoothing noise std (TD3)", 0.0, None)
     target_noise_clip: float = param(0.5, "(shared) clip of the target-policy smoothing noise", 0.0, None)
     prior: str = param("kmeans-ppa", "(shared) the action prior the actor's output is a residual on, computed "

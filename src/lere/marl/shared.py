@@ -37,7 +37,7 @@ from lere.config import MaddpgConfig, ScenarioConfig
 from lere.env.observation import observation_dim, observation_layout
 from lere.marl.maddpg import (MaddpgPolicy, actor_step_and_soft_updates, attach_training_state, batch_to_tensors,
                               learner_state, restore_learner_state)
-from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent
+from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent, soft_update_
 from lere.marl.prior import ObservationPrior
 from lere.marl.replay import Batch
 
@@ -160,6 +160,9 @@ class SharedMADDPG:
         self.updates += 1
         out = {"critic_loss": float(critic_loss.detach().mean()), "q_mean": float(q.detach().mean()),
                "critic_grad_norm": float(critic_norm.mean())}
+        if self.updates <= cfg.critic_prefit_updates:  # pre-fitting: no actor step, the critic target follows
+            soft_update_(self.critic_target, self.critic, cfg.tau)
+            return out
         if self.updates % cfg.policy_delay:
             return out
         # Eq. (actorloss) on Q_1, own action fresh, the others' from the buffer; plus the anchor.
