@@ -28,11 +28,12 @@ import sys
 
 from lere.cli import EXIT_INTERRUPTED, add_common_arguments, add_designer_arguments, configured, designer_changes, seed_of
 from lere.config import FLIGHT_PROFILES
+from lere.experiments.presets import PRESETS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser, out_help="output directory (default reproduce-PRESET)")
-    parser.add_argument("--preset", default="quick", choices=("smoke", "quick", "standard", "paper"),
+    parser.add_argument("--preset", default="quick", choices=tuple(PRESETS),
                         help="budget: smoke (CI, minutes), quick (< 20 min, the default), standard (every claim on "
                              "3 layouts x 3 seeds, ~2.5 h on 2 cores), paper (full scale)")
     parser.add_argument("--only", nargs="+", metavar="EXPERIMENT", default=None,
