@@ -47,11 +47,48 @@ def test_paired_interval_matches_the_student_t_interval_and_flips_with_the_numbe
     assert compare("a > b", "--", "a:fm", "b:fm", s).verdict == FAILS
 
 
-def test_training_seeds_are_averaged_per_test_seed_before_pairing():
-    # seed means per layout (2, 3, 4) against 0: the same interval as above
+def test_several_training_seeds_pair_per_training_seed_and_keep_the_test_seed_interval():
+    # training seeds: a's seed means 2 and 4 against 0; t(0.975, 1) = 12.7062 with sd sqrt(2): 3 -+ 12.7062
     s = {"a:fm": sample([1.0, 2.0, 3.0], [3.0, 4.0, 5.0]), "b:fm": sample([0.0, 0.0, 0.0])}
     c = compare("a > b", "--", "a:fm", "b:fm", s)
-    assert c.diff_ci95 == pytest.approx((3.0 - HALF, 3.0 + HALF), abs=1e-4)
+    assert c.rule == "paired per training seed, 2 (layout, training seed) means of 3 test seeds"
+    assert c.diff_ci95 == pytest.approx((3.0 - 12.7062, 3.0 + 12.7062), abs=1e-4) and c.verdict == OPEN
+    # per test seed (seeds averaged first: 2, 3, 4) the interval is the narrow one of the test above
+    assert c.test_seed_diff_ci95 == pytest.approx((3.0 - HALF, 3.0 + HALF), abs=1e-4)
+    # three training seeds that agree (means 3.5, 4, 4.5 against 0) resolve it
+    s["a:fm"] = sample([3.5] * 3, [4.0] * 3, [4.5] * 3)
+    assert compare("a > b", "--", "a:fm", "b:fm", s).verdict == HOLDS
+
+
+def test_one_bad_training_seed_unresolves_a_claim_that_holds_per_test_seed():
+    # per test seed a - b = 0.83 with little noise: holds; but seed 2 lost (-1.5) while seeds 0, 1 gained 2
+    a = sample([7.0, 7.1, 6.9], [7.0, 6.9, 7.1], [3.5, 3.6, 3.4])
+    b = sample([5.0, 5.0, 5.0], [5.0, 5.0, 5.0], [5.0, 5.0, 5.0])
+    c = compare("a > b", "--", "a:fm", "b:fm", {"a:fm": a, "b:fm": b})
+    assert c.test_seed_diff_ci95[0] > 0.0  # the test-seed interval alone would say "holds"
+    assert c.verdict == OPEN and c.diff == pytest.approx(2.5 / 3.0)
+    # paired per training seed: the same seed index on both sides is one pair, differences 2, 2, -1.5 -> 0, 2, -1.5
+    b = sample([7.0, 7.0, 7.0], [5.0, 5.0, 5.0], [5.0, 5.0, 5.0])
+    assert compare("a > b", "--", "a:fm", "b:fm", {"a:fm": a, "b:fm": b}).diff == pytest.approx(0.5 / 3.0)
+
+
+def test_pooled_layouts_give_one_difference_per_layout_and_training_seed():
+    seeds = ["layout_0:1", "layout_0:2", "layout_1:1", "layout_1:2"]
+    a = sample([6.0, 8.0, 1.0, 3.0], [8.0, 10.0, 3.0, 5.0], seeds=seeds)  # layout means (7, 2) and (9, 4)
+    b = sample([5.0, 5.0, 1.0, 1.0], seeds=seeds)                           # layout means (5, 1)
+    c = compare("a > b", "--", "a:fm", "b:fm", {"a:fm": a, "b:fm": b})
+    # differences (2, 1, 4, 3): mean 2.5, sd 1.2910, t(0.975, 3) = 3.182446
+    half = 3.182446 * 1.2909944 / 2.0
+    assert c.rule.startswith("paired per training seed, 4 (layout, training seed) means of 4 test seeds")
+    assert c.diff_ci95 == pytest.approx((2.5 - half, 2.5 + half), abs=1e-4) and c.verdict == HOLDS
+
+
+def test_unequal_training_seed_counts_fall_back_to_the_test_seed_rule():
+    s = {"a:fm": sample([3.0, 4.0, 5.0], [3.0, 4.0, 5.0], [3.0, 4.0, 5.0]),
+         "b:fm": sample([1.0, 1.0, 1.0], [1.0, 1.0, 1.0])}
+    c = compare("a > b", "--", "a:fm", "b:fm", s)
+    assert c.rule == "paired, 3 test seeds (training seeds 2 vs 3: not paired)"
+    assert c.diff_ci95 == pytest.approx((3.0 - HALF, 3.0 + HALF), abs=1e-4) and c.verdict == HOLDS
 
 
 def test_different_test_seeds_use_non_overlapping_intervals():

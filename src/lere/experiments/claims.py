@@ -22,10 +22,17 @@ __all__ = ["HOLDS", "FAILS", "OPEN", "MISSING", "RULES", "Claim", "compare", "co
 HOLDS, FAILS, OPEN, MISSING = "holds", "does not hold", "not resolved at this budget", "not measured"
 
 RULES: tuple[str, ...] = (
-    "paired: both sides were tested on the same test seeds (UE layout, initial states, radio draws), so per test "
-    "seed the S_ep of the two sides (each averaged over its training seeds) is a paired sample. 'a > b' holds "
-    "when the 95 % Student-t interval of the differences a - b lies entirely above 0, does not hold when it lies "
-    "entirely below 0, and is not resolved otherwise (also with one test seed, where there is no interval).",
+    "paired per training seed: both sides were tested on the same test seeds (UE layout, initial states, radio "
+    "draws) and trained on several seeds. Per user layout and training seed, each side's S_ep is averaged over "
+    "the layout's test seeds, and a - b is one paired sample (a side with one training seed, such as "
+    "K-means-PPA, pairs with each of the other's). The 95 % Student-t interval of these differences carries "
+    "the training-seed spread as well as the test-seed noise: 'a > b' holds when it lies entirely above 0, does "
+    "not hold when entirely below, and is not resolved otherwise (also with one such difference). The row also "
+    "shows the narrower interval over test seeds (each side averaged over its training seeds), which speaks for "
+    "these trained policies only.",
+    "paired: as above, with one training seed on each side (or unequal numbers of them, which cannot be "
+    "paired): the differences a - b per test seed (each side averaged over its training seeds) are the paired "
+    "sample; the same verdict rule on their interval (no interval with one test seed).",
     "intervals: the sides were tested on different seeds (an evolution run's own test seeds): 'a > b' holds when "
     "a's 95 % interval of the mean over test seeds lies entirely above b's, does not hold when entirely below, "
     "and is not resolved when they overlap.",
@@ -51,11 +58,14 @@ class Claim:
     diff: float | None = None
     """mean of a - b (paired and intervals rules)"""
     diff_ci95: tuple[float, float] | None = None
-    """95 % interval of the paired differences (paired rule only)"""
+    """95 % interval the verdict is read from (paired rules only)"""
+    test_seed_diff_ci95: tuple[float, float] | None = None
+    """95 % interval of the differences per test seed (paired rules only; the verdict's under the 'paired' rule)"""
 
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)
-        data["diff_ci95"] = None if self.diff_ci95 is None else list(self.diff_ci95)
+        for key in ("diff_ci95", "test_seed_diff_ci95"):
+            data[key] = None if data[key] is None else list(data[key])
         return data
 
 
@@ -71,6 +81,24 @@ def _per_layout(sample: Mapping[str, Any], name: str) -> np.ndarray:
     return values.mean(axis=0)
 
 
+def _layout_of(test_seed: Any) -> str:
+    """The user layout a test seed belongs to: pooled samples name their seeds ``<layout>:<seed>``."""
+    return str(test_seed).split(":", 1)[0] if ":" in str(test_seed) else ""
+
+
+def _seed_level_differences(a: Mapping[str, Any], b: Mapping[str, Any]) -> np.ndarray | None:
+    """a - b per (user layout, training seed), each side's S_ep averaged over the layout's test seeds; None when
+    both sides hold one training seed or their numbers of training seeds differ (nothing to pair)."""
+    x, y = (np.asarray(s["S_ep"], dtype=np.float64) for s in (a, b))
+    n_a, n_b = x.shape[0], y.shape[0]
+    if max(n_a, n_b) < 2 or (n_a != n_b and min(n_a, n_b) != 1):
+        return None
+    layouts = np.array([_layout_of(t) for t in a["test_seeds"]])
+    means = [np.stack([side[:, layouts == layout].mean(axis=1) for layout in dict.fromkeys(layouts)], axis=1)
+             for side in (x, y)]                                              # (training seeds, layouts) each
+    return (means[0] - means[1]).ravel()
+
+
 def _ci(values: np.ndarray) -> tuple[float, float] | None:
     lo, hi = t_interval(values)
     return None if np.isnan(lo) else (lo, hi)
@@ -78,6 +106,11 @@ def _ci(values: np.ndarray) -> tuple[float, float] | None:
 
 def _seeds(n: int) -> str:
     return f"{n} test seed" + ("" if n == 1 else "s")
+
+
+def _verdict(ci: tuple[float, float] | None) -> str:
+    """'a > b' from the interval of a - b."""
+    return OPEN if ci is None or ci[0] <= 0.0 <= ci[1] else HOLDS if ci[0] > 0.0 else FAILS
 
 
 def _fmt_ci(ci: tuple[float, float] | None) -> str:
@@ -95,10 +128,18 @@ def compare(claim: str, paper: str, a: str, b: str, samples: Mapping[str, Mappin
     head = f"{prefix}{x.mean():.2f} vs {y.mean():.2f}"
     if seeds_a and seeds_a == seeds_b:
         d = x - y
-        ci = _ci(d)
-        verdict = OPEN if ci is None or ci[0] <= 0.0 <= ci[1] else HOLDS if ci[0] > 0.0 else FAILS
-        return Claim(claim, paper, f"{head}; diff {d.mean():+.2f} {_fmt_ci(ci)}",
-                     f"paired, {_seeds(d.size)}", verdict, float(d.mean()), ci)
+        ci_test = _ci(d)
+        units = _seed_level_differences(samples[a], samples[b])
+        if units is None:
+            n_train = sorted({len(samples[a]["S_ep"]), len(samples[b]["S_ep"])})
+            unpaired = "" if n_train == [1] else f" (training seeds {n_train[0]} vs {n_train[1]}: not paired)"
+            return Claim(claim, paper, f"{head}; diff {d.mean():+.2f} {_fmt_ci(ci_test)}",
+                         f"paired, {_seeds(d.size)}{unpaired}", _verdict(ci_test), float(d.mean()), ci_test, ci_test)
+        ci = _ci(units)
+        return Claim(claim, paper, f"{head}; diff {units.mean():+.2f} {_fmt_ci(ci)} (over test seeds "
+                                   f"{_fmt_ci(ci_test)})",
+                     f"paired per training seed, {units.size} (layout, training seed) means of {_seeds(d.size)}",
+                     _verdict(ci), float(units.mean()), ci, ci_test)
     ci_a, ci_b = _ci(x), _ci(y)
     if ci_a is None or ci_b is None:
         verdict = OPEN
@@ -118,7 +159,7 @@ def _all_of(claim: str, paper: str, parts: Sequence[Claim]) -> Claim:
     else:  # every part holds: the closest one
         deciding = min(parts, key=lambda p: p.diff_ci95[0] if p.diff_ci95 else p.diff)
     return Claim(claim, paper, f"{deciding.claim}: {deciding.ours}", deciding.rule, deciding.verdict,
-                 deciding.diff, deciding.diff_ci95)
+                 deciding.diff, deciding.diff_ci95, deciding.test_seed_diff_ci95)
 
 
 def _pct(ratio: float, digits: int = 1) -> str:
@@ -200,6 +241,6 @@ def compute_claims(outputs: Mapping[str, ExperimentOutput]) -> list[Claim]:
 def claims_table(claims: Sequence[Claim]) -> Table:
     """The claims as a report table."""
     return Table(name="claims", caption="The paper's claims and whether our results support them: S_ep in "
-                                        "bit/s/Hz (rules: paired, intervals, count; see below)",
+                                        "bit/s/Hz (rules: paired per training seed, paired, intervals, count; see below)",
                  columns=["claim", "paper", "ours (95 % interval)", "rule", "verdict"],
                  rows=[[c.claim, c.paper, c.ours, c.rule, c.verdict] for c in claims])
