@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
+from scipy import stats
 
 from lere.experiments.claims import FAILS, HOLDS, MISSING, OPEN, compare, compute_claims
 from lere.experiments.core import ExperimentOutput, Table
@@ -47,40 +49,58 @@ def test_paired_interval_matches_the_student_t_interval_and_flips_with_the_numbe
     assert compare("a > b", "--", "a:fm", "b:fm", s).verdict == FAILS
 
 
-def test_several_training_seeds_pair_per_training_seed_and_keep_the_test_seed_interval():
-    # training seeds: a's seed means 2 and 4 against 0; t(0.975, 1) = 12.7062 with sd sqrt(2): 3 -+ 12.7062
+def crossed(d, level_t):
+    """mean, half-width of the crossed interval of one (training seeds, test seeds) array, by hand"""
+    d = np.asarray(d, dtype=float)
+    s, t = d.shape
+    v_seed, v_test = d.mean(axis=1).var(ddof=1) / s, d.mean(axis=0).var(ddof=1) / t
+    dof = (v_seed + v_test) ** 2 / (v_seed ** 2 / (s - 1) + v_test ** 2 / (t - 1))
+    return d.mean(), level_t(dof) * np.sqrt(v_seed + v_test)
+
+
+def test_several_training_seeds_widen_the_interval_by_their_spread():
+    # a's training seeds score 2 and 4 above b on average: the spread between them enters the interval
     s = {"a:fm": sample([1.0, 2.0, 3.0], [3.0, 4.0, 5.0]), "b:fm": sample([0.0, 0.0, 0.0])}
     c = compare("a > b", "--", "a:fm", "b:fm", s)
-    assert c.rule == "paired per training seed, 2 (layout, training seed) means of 3 test seeds"
-    assert c.diff_ci95 == pytest.approx((3.0 - 12.7062, 3.0 + 12.7062), abs=1e-4) and c.verdict == OPEN
-    # per test seed (seeds averaged first: 2, 3, 4) the interval is the narrow one of the test above
+    assert c.rule == "paired, 2 training seeds x 3 test seeds"
+    # v_seed = var(2, 4) / 2 = 1, v_test = var(2, 3, 4) / 3 = 1/3; Satterthwaite dof = (4/3)^2 / (1 + 1/18)
+    dof = (4 / 3) ** 2 / (1.0 + (1 / 3) ** 2 / 2)
+    half = stats.t.ppf(0.975, dof) * np.sqrt(4 / 3)
+    assert c.diff_ci95 == pytest.approx((3.0 - half, 3.0 + half), abs=1e-9) and c.verdict == OPEN
+    # over test seeds alone (seeds averaged first: 2, 3, 4) the narrow interval of the test above
     assert c.test_seed_diff_ci95 == pytest.approx((3.0 - HALF, 3.0 + HALF), abs=1e-4)
-    # three training seeds that agree (means 3.5, 4, 4.5 against 0) resolve it
+    assert "(test seeds alone [0.52, 5.48])" in c.ours
+    # three training seeds that agree (3.5, 4, 4.5 above b) resolve it
     s["a:fm"] = sample([3.5] * 3, [4.0] * 3, [4.5] * 3)
     assert compare("a > b", "--", "a:fm", "b:fm", s).verdict == HOLDS
 
 
-def test_one_bad_training_seed_unresolves_a_claim_that_holds_per_test_seed():
-    # per test seed a - b = 0.83 with little noise: holds; but seed 2 lost (-1.5) while seeds 0, 1 gained 2
+def test_one_bad_training_seed_unresolves_a_claim_that_holds_over_test_seeds():
+    # over test seeds a - b = 0.83 with little noise; but seed 2 lost 1.5 where seeds 0 and 1 gained 2
     a = sample([7.0, 7.1, 6.9], [7.0, 6.9, 7.1], [3.5, 3.6, 3.4])
     b = sample([5.0, 5.0, 5.0], [5.0, 5.0, 5.0], [5.0, 5.0, 5.0])
     c = compare("a > b", "--", "a:fm", "b:fm", {"a:fm": a, "b:fm": b})
     assert c.test_seed_diff_ci95[0] > 0.0  # the test-seed interval alone would say "holds"
     assert c.verdict == OPEN and c.diff == pytest.approx(2.5 / 3.0)
-    # paired per training seed: the same seed index on both sides is one pair, differences 2, 2, -1.5 -> 0, 2, -1.5
-    b = sample([7.0, 7.0, 7.0], [5.0, 5.0, 5.0], [5.0, 5.0, 5.0])
-    assert compare("a > b", "--", "a:fm", "b:fm", {"a:fm": a, "b:fm": b}).diff == pytest.approx(0.5 / 3.0)
+    mean, half = crossed(np.array(a["S_ep"]) - 5.0, lambda dof: stats.t.ppf(0.975, dof))
+    assert c.diff_ci95 == pytest.approx((mean - half, mean + half), abs=1e-9)
 
 
-def test_pooled_layouts_give_one_difference_per_layout_and_training_seed():
-    seeds = ["layout_0:1", "layout_0:2", "layout_1:1", "layout_1:2"]
-    a = sample([6.0, 8.0, 1.0, 3.0], [8.0, 10.0, 3.0, 5.0], seeds=seeds)  # layout means (7, 2) and (9, 4)
-    b = sample([5.0, 5.0, 1.0, 1.0], seeds=seeds)                           # layout means (5, 1)
+def test_pooled_layouts_are_strata_weighted_equally():
+    seeds = ["layout_0:1", "layout_0:2", "layout_1:1", "layout_1:2", "layout_1:3"]
+    a = sample([6.0, 7.0, 2.0, 3.0, 2.5], [7.0, 8.0, 3.0, 4.0, 3.5], seeds=seeds)
+    b = sample([5.0, 5.0, 1.0, 1.0, 1.0], seeds=seeds)
     c = compare("a > b", "--", "a:fm", "b:fm", {"a:fm": a, "b:fm": b})
-    # differences (2, 1, 4, 3): mean 2.5, sd 1.2910, t(0.975, 3) = 3.182446
-    half = 3.182446 * 1.2909944 / 2.0
-    assert c.rule.startswith("paired per training seed, 4 (layout, training seed) means of 4 test seeds")
-    assert c.diff_ci95 == pytest.approx((2.5 - half, 2.5 + half), abs=1e-4) and c.verdict == HOLDS
+    assert c.rule == "paired, 2 training seeds x 5 test seeds on 2 layouts"
+    d = np.array(a["S_ep"]) - np.array(b["S_ep"])
+    d0, d1 = d[:, :2], d[:, 2:]
+    assert c.diff == pytest.approx((d0.mean() + d1.mean()) / 2)  # not the pooled mean over 5 columns
+    parts = [(x.mean(axis=ax).var(ddof=1) / n / 4, n - 1) for x in (d0, d1)
+             for ax, n in ((1, x.shape[0]), (0, x.shape[1]))]
+    var = sum(v for v, _ in parts)
+    dof = var ** 2 / sum(v ** 2 / n for v, n in parts)
+    half = stats.t.ppf(0.975, dof) * np.sqrt(var)
+    assert c.diff_ci95 == pytest.approx((c.diff - half, c.diff + half), abs=1e-9) and c.verdict == HOLDS
 
 
 def test_unequal_training_seed_counts_fall_back_to_the_test_seed_rule():

@@ -7,9 +7,10 @@ import pytest
 
 from lere.experiments import paper_values
 from lere.experiments.core import ExperimentOutput, Table
-from lere.experiments.metrics import delta_drop, delta_gain, mean_ci95, per_ep, s_ep
+from lere.experiments.metrics import crossed_interval, delta_drop, delta_gain, mean_ci95, per_ep, s_ep
 from lere.experiments.presets import PRESETS, get_preset
 from lere.experiments.report import format_cell, write_report
+from lere.marl.evaluation import t_interval
 
 
 def test_deltas_reproduce_the_papers_own_table():
@@ -95,3 +96,43 @@ def test_report_renders_tables_figures_and_round_trips(tmp_path):
 def test_format_cell():
     assert format_cell(3) == "3" and format_cell(2.0) == "2.00" and format_cell(184617.0) == "184617"
     assert format_cell(0.004) == "0.004" and format_cell(None) == "--" and format_cell("a") == "a"
+
+
+def _coverage(interval, sigma_seed, sigma_test, reps=1500, seeds=3, tests=20, strata=3, seed=0):
+    """Share of intervals covering the true mean 0 of d = seed effect + test effect + noise."""
+    rng = np.random.default_rng(seed)
+    hits = 0
+    for _ in range(reps):
+        data = [rng.normal(0, sigma_seed, (seeds, 1)) + rng.normal(0, sigma_test, (1, tests))
+                + rng.normal(0, 0.3, (seeds, tests)) for _ in range(strata)]
+        lo, hi = interval(data)
+        hits += lo <= 0.0 <= hi
+    return hits / reps
+
+
+def _test_seeds_alone(data):
+    lo, hi = t_interval(np.concatenate([d.mean(axis=0) for d in data]))
+    return lo, hi
+
+
+@pytest.mark.parametrize("sigma_seed, sigma_test", [(1.0, 0.2), (0.2, 1.0), (0.5, 0.5)])
+def test_crossed_interval_covers_the_mean_whichever_seeds_vary(sigma_seed, sigma_test):
+    coverage = _coverage(lambda data: crossed_interval(data)[1], sigma_seed, sigma_test)
+    assert 0.93 <= coverage <= 0.995  # conservative (the interaction counted twice), never far below 95 %
+
+
+def test_test_seed_interval_alone_misses_the_training_seed_spread():
+    # the second method the crossed interval replaces: with a large training-seed spread it under-covers badly
+    assert _coverage(_test_seeds_alone, 1.0, 0.2) < 0.6
+
+
+def test_crossed_interval_edge_cases_and_bad_input():
+    mean, ci = crossed_interval([np.array([[2.0]])])
+    assert mean == 2.0 and ci is None                      # one seed, one test: nothing to estimate
+    assert crossed_interval([np.full((3, 4), 1.5)]) == (1.5, (1.5, 1.5))
+    with pytest.raises(ValueError, match=r"strata\[0\]"):
+        crossed_interval([np.array([1.0, 2.0])])
+    with pytest.raises(ValueError, match="at least one"):
+        crossed_interval([])
+    with pytest.raises(ValueError, match="level"):
+        crossed_interval([np.ones((2, 2))], level=1.0)

@@ -31,12 +31,12 @@ def test_pool_averages_cells_and_keeps_the_pairing_per_layout_and_test_seed():
     a = pooled.samples["A:fm"]
     assert a["test_seeds"] == ["layout_0:1", "layout_0:2", "layout_0:3", "layout_1:1", "layout_1:2", "layout_1:3"]
     assert a["S_ep"] == [[1.0, 2.0, 3.0, 5.0, 5.0, 6.0], [3.0, 4.0, 5.0, 7.0, 7.0, 6.0]]
-    # the pooled claim pairs per layout and training seed: layout means of A - B for seeds 0, 1 on layouts 0, 1
+    # the pooled claim pairs per layout, training seed and test seed, each layout one stratum
     claim = compare("A > B", "", "A:fm", "B:fm", pooled.samples)
-    units = np.array([2 - 2 / 3, 4 - 4 / 3, 16 / 3 - 5, 20 / 3 - 17 / 3])
-    assert claim.rule == "paired per training seed, 4 (layout, training seed) means of 6 test seeds"
-    assert claim.diff == pytest.approx(units.mean())
-    assert claim.diff_ci95[0] == pytest.approx(units.mean() - 3.182446 * units.std(ddof=1) / 2.0, abs=1e-5)
+    assert claim.rule == "paired, 2 training seeds x 6 test seeds on 2 layouts"
+    d0 = np.array([[1, 2, 3], [3, 4, 5]]) - np.array([[0, 1, 1], [1, 1, 2]])
+    d1 = np.array([[5, 5, 6], [7, 7, 6]]) - np.array([[4, 6, 5], [6, 6, 5]])
+    assert claim.diff == pytest.approx((d0.mean() + d1.mean()) / 2)
     # and keeps the narrower interval over the six (layout, test seed) cells, training-seed means A - B
     d = np.array([2, 3, 4, 6, 6, 6]) - np.array([0.5, 1, 1.5, 5, 6, 5])
     assert claim.test_seed_diff_ci95[1] == pytest.approx(d.mean() + 2.570582 * d.std(ddof=1) / np.sqrt(6), abs=1e-5)

@@ -14,7 +14,7 @@ import numpy as np
 
 from lere.experiments import paper_values
 from lere.experiments.core import ExperimentOutput, Table
-from lere.experiments.metrics import delta_drop, delta_gain
+from lere.experiments.metrics import crossed_interval, delta_drop, delta_gain
 from lere.marl.evaluation import t_interval
 
 __all__ = ["HOLDS", "FAILS", "OPEN", "MISSING", "RULES", "Claim", "compare", "compute_claims", "claims_table"]
@@ -22,17 +22,16 @@ __all__ = ["HOLDS", "FAILS", "OPEN", "MISSING", "RULES", "Claim", "compare", "co
 HOLDS, FAILS, OPEN, MISSING = "holds", "does not hold", "not resolved at this budget", "not measured"
 
 RULES: tuple[str, ...] = (
-    "paired per training seed: both sides were tested on the same test seeds (UE layout, initial states, radio "
-    "draws) and trained on several seeds. Per user layout and training seed, each side's S_ep is averaged over "
-    "the layout's test seeds, and a - b is one paired sample (a side with one training seed, such as "
-    "K-means-PPA, pairs with each of the other's). The 95 % Student-t interval of these differences carries "
-    "the training-seed spread as well as the test-seed noise: 'a > b' holds when it lies entirely above 0, does "
-    "not hold when entirely below, and is not resolved otherwise (also with one such difference). The row also "
-    "shows the narrower interval over test seeds (each side averaged over its training seeds), which speaks for "
-    "these trained policies only.",
-    "paired: as above, with one training seed on each side (or unequal numbers of them, which cannot be "
-    "paired): the differences a - b per test seed (each side averaged over its training seeds) are the paired "
-    "sample; the same verdict rule on their interval (no interval with one test seed).",
+    "paired: both sides were tested on the same test seeds (UE layout, initial states, radio draws), so per "
+    "training seed and test seed a - b is a paired sample (a side with one training seed, such as K-means-PPA, "
+    "pairs with each of the other's). Where a side trained on several seeds, the 95 % Student-t interval of the "
+    "mean difference carries both the training-seed spread and the test-seed noise (per user layout: variance "
+    "of the training-seed means / seeds + variance of the test-seed means / test seeds, layouts weighted "
+    "equally, Welch-Satterthwaite degrees of freedom); the row also shows the narrower interval over test "
+    "seeds alone (training seeds averaged), which speaks for these trained policies only. With one training "
+    "seed per side (or unequal numbers, which do not pair) the interval is the test-seed one. 'a > b' holds "
+    "when the interval lies entirely above 0, does not hold when entirely below 0, and is not resolved "
+    "otherwise (also when there is no interval).",
     "intervals: the sides were tested on different seeds (an evolution run's own test seeds): 'a > b' holds when "
     "a's 95 % interval of the mean over test seeds lies entirely above b's, does not hold when entirely below, "
     "and is not resolved when they overlap.",
@@ -58,9 +57,9 @@ class Claim:
     diff: float | None = None
     """mean of a - b (paired and intervals rules)"""
     diff_ci95: tuple[float, float] | None = None
-    """95 % interval the verdict is read from (paired rules only)"""
+    """95 % interval the verdict is read from (paired rule only)"""
     test_seed_diff_ci95: tuple[float, float] | None = None
-    """95 % interval of the differences per test seed (paired rules only; the verdict's under the 'paired' rule)"""
+    """95 % interval over test seeds alone, training seeds averaged (paired rule only)"""
 
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)
@@ -86,17 +85,17 @@ def _layout_of(test_seed: Any) -> str:
     return str(test_seed).split(":", 1)[0] if ":" in str(test_seed) else ""
 
 
-def _seed_level_differences(a: Mapping[str, Any], b: Mapping[str, Any]) -> np.ndarray | None:
-    """a - b per (user layout, training seed), each side's S_ep averaged over the layout's test seeds; None when
-    both sides hold one training seed or their numbers of training seeds differ (nothing to pair)."""
+def _strata(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[np.ndarray] | None:
+    """a - b per user layout as (training seeds, the layout's test seeds) arrays; None when both sides hold one
+    training seed or their numbers of training seeds differ (nothing to pair). A side with one training seed
+    (K-means-PPA) pairs with each of the other's."""
     x, y = (np.asarray(s["S_ep"], dtype=np.float64) for s in (a, b))
     n_a, n_b = x.shape[0], y.shape[0]
     if max(n_a, n_b) < 2 or (n_a != n_b and min(n_a, n_b) != 1):
         return None
     layouts = np.array([_layout_of(t) for t in a["test_seeds"]])
-    means = [np.stack([side[:, layouts == layout].mean(axis=1) for layout in dict.fromkeys(layouts)], axis=1)
-             for side in (x, y)]                                              # (training seeds, layouts) each
-    return (means[0] - means[1]).ravel()
+    d = x - y                                                            # (training seeds, test seeds)
+    return [d[:, layouts == layout] for layout in dict.fromkeys(layouts)]
 
 
 def _ci(values: np.ndarray) -> tuple[float, float] | None:
@@ -129,17 +128,17 @@ def compare(claim: str, paper: str, a: str, b: str, samples: Mapping[str, Mappin
     if seeds_a and seeds_a == seeds_b:
         d = x - y
         ci_test = _ci(d)
-        units = _seed_level_differences(samples[a], samples[b])
-        if units is None:
+        strata = _strata(samples[a], samples[b])
+        if strata is None:
             n_train = sorted({len(samples[a]["S_ep"]), len(samples[b]["S_ep"])})
             unpaired = "" if n_train == [1] else f" (training seeds {n_train[0]} vs {n_train[1]}: not paired)"
             return Claim(claim, paper, f"{head}; diff {d.mean():+.2f} {_fmt_ci(ci_test)}",
                          f"paired, {_seeds(d.size)}{unpaired}", _verdict(ci_test), float(d.mean()), ci_test, ci_test)
-        ci = _ci(units)
-        return Claim(claim, paper, f"{head}; diff {units.mean():+.2f} {_fmt_ci(ci)} (over test seeds "
-                                   f"{_fmt_ci(ci_test)})",
-                     f"paired per training seed, {units.size} (layout, training seed) means of {_seeds(d.size)}",
-                     _verdict(ci), float(units.mean()), ci, ci_test)
+        mean, ci = crossed_interval(strata)
+        n_train = max(s.shape[0] for s in strata)
+        layouts = "" if len(strata) == 1 else f" on {len(strata)} layouts"
+        return Claim(claim, paper, f"{head}; diff {mean:+.2f} {_fmt_ci(ci)} (test seeds alone {_fmt_ci(ci_test)})",
+                     f"paired, {n_train} training seeds x {_seeds(d.size)}{layouts}", _verdict(ci), mean, ci, ci_test)
     ci_a, ci_b = _ci(x), _ci(y)
     if ci_a is None or ci_b is None:
         verdict = OPEN
@@ -241,6 +240,6 @@ def compute_claims(outputs: Mapping[str, ExperimentOutput]) -> list[Claim]:
 def claims_table(claims: Sequence[Claim]) -> Table:
     """The claims as a report table."""
     return Table(name="claims", caption="The paper's claims and whether our results support them: S_ep in "
-                                        "bit/s/Hz (rules: paired per training seed, paired, intervals, count; see below)",
+                                        "bit/s/Hz (rules: paired, intervals, count; see below)",
                  columns=["claim", "paper", "ours (95 % interval)", "rule", "verdict"],
                  rows=[[c.claim, c.paper, c.ours, c.rule, c.verdict] for c in claims])

@@ -7,8 +7,7 @@ its own folder (``layout_<seed>/``), and :func:`pool` merges the per-layout outp
 * tables: cell by cell, the mean over layouts of every number (an integer that is the same everywhere stays that
   integer); a text cell that differs between layouts lists the layouts' values;
 * samples (the claims table's per-test-seed S_ep): concatenated, each test seed named ``<layout>:<seed>``, so
-  that two policies stay paired per layout and test seed (and per layout and training seed) and the claims pool
-  every layout's tests;
+  that two policies stay paired per layout, training seed and test seed and the claims pool every layout's tests;
 * figures: the first layout's (each layout's own report has its figures), wall times: summed.
 
 Beyond the paper, ``"episode"`` draws a new layout every episode (generalisation over layouts).

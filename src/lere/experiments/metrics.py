@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import stats
 
-__all__ = ["s_ep", "per_ep", "delta_drop", "delta_gain", "mean_ci95"]
+__all__ = ["s_ep", "per_ep", "delta_drop", "delta_gain", "mean_ci95", "crossed_interval"]
 
 
 def s_ep(se_mean_per_slot: Sequence[float], window: int = 5) -> float:
@@ -60,3 +60,39 @@ def mean_ci95(values: Sequence[float]) -> tuple[float, float]:
         return float(x[0]), 0.0
     half = stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size)
     return float(x.mean()), float(half)
+
+
+def crossed_interval(strata: Sequence[np.ndarray], level: float = 0.95) -> tuple[float, tuple[float, float] | None]:
+    """Mean and Student-t interval of a difference measured on training seeds x test seeds, per stratum.
+
+    ``strata[l]`` is an (S, T_l) array: row i one training seed, column t one test seed, both shared by every
+    cell of the stratum (a user layout), so the estimate's error has a training-seed part and a test-seed part.
+    The mean over test seeds hides the first and the mean over training seeds the second; here each stratum's
+    variance is (variance of its row means) / S + (variance of its column means) / T_l, which counts the
+    interaction twice (conservative), the strata weigh equally, and the degrees of freedom are
+    Welch-Satterthwaite's. The interval is None when no component can be estimated (one training seed and one
+    test seed in every stratum).
+    """
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must lie in (0, 1), got {level}")
+    if len(strata) == 0:
+        raise ValueError("strata must hold at least one (training seeds, test seeds) array")
+    means, parts = [], []                                       # parts: (variance component, its dof)
+    for k, d in enumerate(strata):
+        x = np.asarray(d, dtype=np.float64)
+        if x.ndim != 2 or x.size == 0 or not np.isfinite(x).all():
+            raise ValueError(f"strata[{k}] must be a non-empty finite (training seeds, test seeds) array, "
+                             f"got shape {x.shape}")
+        means.append(x.mean())
+        for axis, n in ((1, x.shape[0]), (0, x.shape[1])):     # row means over seeds, column means over tests
+            if n > 1:
+                parts.append((x.mean(axis=axis).var(ddof=1) / n / len(strata) ** 2, n - 1))
+    mean = float(np.mean(means))
+    var = sum(v for v, _ in parts)
+    if not parts:
+        return mean, None
+    if var == 0.0:
+        return mean, (mean, mean)
+    dof = var ** 2 / sum(v ** 2 / n for v, n in parts)
+    half = stats.t.ppf(0.5 + level / 2.0, dof) * math.sqrt(var)
+    return mean, (mean - float(half), mean + float(half))

@@ -62,9 +62,8 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str,
     lines = []
     fixed = [r for r in readings if r != EPISODE_FOLDER]
     if fixed:
-        pooled = (" Tables are means over the layouts; the claims pool every layout's test seeds, paired per layout "
-                  "and training seed (and, in the narrower interval shown beside it, per layout and test seed).") \
-            if len(fixed) > 1 else ""
+        pooled = (" Tables are means over the layouts; the claims pool every layout's test seeds, paired per layout, "
+                  "training seed and test seed.") if len(fixed) > 1 else ""
         lines.append(f"User layouts: the paper's reading, {len(fixed)} fixed layout(s) ({', '.join(fixed)}), each "
                      "kept for training and testing (test episodes vary the initial UAV states and the radio draws; "
                      f"the paper only says the UEs are randomly distributed).{pooled}")
