@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser, out_help="output directory (default reproduce-PRESET)")
     parser.add_argument("--preset", default="quick", choices=tuple(PRESETS),
                         help="budget: smoke (CI, minutes), quick (< 20 min, the default), standard (every claim on "
-                             "3 layouts x 3 seeds, ~2.5 h on 2 cores), paper (full scale)")
+                             "3 layouts x 3 seeds, ~3 h on 2 cores), paper (full scale)")
     parser.add_argument("--only", nargs="+", metavar="EXPERIMENT", default=None,
                         help="run only these experiments (flight_errors, convergence, antennas, cross_eval, "
                              "trajectories, ablation, efficiency, transfer, oracle; default: all)")

@@ -1,5 +1,5 @@
 """Budgets of ``lere reproduce``: smoke (CI), quick (a laptop, < 20 min), standard (every claim tested on 3 layouts,
-3 training seeds and 20 test episodes, ~2.5 h on 2 cores) and paper (full scale).
+3 training seeds and 20 test episodes, ~3 h on 2 cores) and paper (full scale).
 
 A preset only scales budgets (episodes, seeds, antenna sweep, evolution rounds); the physics and
 the radio model are the defaults of :mod:`lere.config` in every preset except where a field below
@@ -89,8 +89,9 @@ PRESETS: dict[str, ReproducePreset] = {
         maddpg=_SHORT_BUDGET),
     # standard: the smallest budget whose claims table rests on the statistics the claims need (3 fixed layouts,
     # 3 training seeds per cross_eval and ablation row, 20 test episodes), sized from measured costs (one training
-    # of 30 x 40 slots ~ 60 s of one core, the update dominating) to ~2 h on 2 cores; a run measured ~2.5 h (the
-    # evolution runs cost more than estimated). The per-experiment wall times are in docs/results/standard/.
+    # of 30 x 40 slots ~ 60 s of one core, the update dominating) to ~2 h on 2 cores; the committed run took 3 h 18 min
+    # summed over experiments on a partly shared machine (the ablation's evolution runs cost more than estimated).
+    # The per-experiment wall times are in docs/results/standard/.
     "standard": ReproducePreset(
         name="standard", episodes=30, episode_length=40, realizations=100, eval_realizations=500, seeds=(0, 1, 2),
         eval_episodes=20, antennas=(4, 6, 8), scales=((3, 8), (4, 10), (6, 16)), flight_preset="quick",
