@@ -43,10 +43,17 @@ def lere_cmd(*args: str, **kwargs) -> subprocess.CompletedProcess:
                           timeout=kwargs.pop("timeout", 120), **kwargs)
 
 
+def _default_sigint() -> None:
+    # a shell starts background jobs with SIGINT ignored, and children inherit that: pytest run from `nohup ... &`
+    # would hand the command an ignored SIGINT, which no terminal's Ctrl-C meets
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def popen(*args: str, cwd: Path) -> subprocess.Popen:
     # a session of its own, so that the test can send SIGINT to the whole group, as a terminal's Ctrl-C does
     return subprocess.Popen([sys.executable, "-m", "lere", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env={**os.environ, "PYTHONPATH": SRC}, cwd=cwd, start_new_session=True)
+                            text=True, env={**os.environ, "PYTHONPATH": SRC}, cwd=cwd, start_new_session=True,
+                            preexec_fn=_default_sigint)
 
 
 def wait_for(predicate, timeout: float, proc: subprocess.Popen) -> None:
