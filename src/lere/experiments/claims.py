@@ -14,6 +14,7 @@ import numpy as np
 
 from lere.experiments import paper_values
 from lere.experiments.core import ExperimentOutput, Table
+from lere.experiments.layouts import layout_of
 from lere.experiments.metrics import crossed_interval, delta_drop, delta_gain
 from lere.marl.evaluation import t_interval
 
@@ -80,11 +81,6 @@ def _per_layout(sample: Mapping[str, Any], name: str) -> np.ndarray:
     return values.mean(axis=0)
 
 
-def _layout_of(test_seed: Any) -> str:
-    """The user layout a test seed belongs to: pooled samples name their seeds ``<layout>:<seed>``."""
-    return str(test_seed).split(":", 1)[0] if ":" in str(test_seed) else ""
-
-
 def _strata(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[np.ndarray] | None:
     """a - b per user layout as (training seeds, the layout's test seeds) arrays; None when both sides hold one
     training seed or their numbers of training seeds differ (nothing to pair). A side with one training seed
@@ -93,7 +89,7 @@ def _strata(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[np.ndarray] | No
     n_a, n_b = x.shape[0], y.shape[0]
     if max(n_a, n_b) < 2 or (n_a != n_b and min(n_a, n_b) != 1):
         return None
-    layouts = np.array([_layout_of(t) for t in a["test_seeds"]])
+    layouts = np.array([layout_of(t) for t in a["test_seeds"]])
     d = x - y                                                            # (training seeds, test seeds)
     return [d[:, layouts == layout] for layout in dict.fromkeys(layouts)]
 

@@ -23,7 +23,7 @@ import numpy as np
 from lere.config import LereConfig, apply_ue_layout
 from lere.experiments.core import ExperimentOutput, Table
 
-__all__ = ["READINGS", "LAYOUT_FREE", "EPISODE_FOLDER", "layout_folder", "reading_config", "pool"]
+__all__ = ["READINGS", "LAYOUT_FREE", "EPISODE_FOLDER", "layout_folder", "layout_of", "reading_config", "pool"]
 
 READINGS = ("fixed", "episode")
 """fixed: the paper's reading, one user layout per layout seed; episode: a new layout every episode"""
@@ -35,6 +35,13 @@ EPISODE_FOLDER = "episode"
 
 def layout_folder(layout_seed: int) -> str:
     return f"layout_{int(layout_seed)}"
+
+
+def layout_of(test_seed: Any) -> str:
+    """The layout a test seed of pooled samples belongs to (:func:`pool` names them ``<layout>:<seed>``); "" for
+    the plain seeds of one layout's samples."""
+    text = str(test_seed)
+    return text.split(":", 1)[0] if ":" in text else ""
 
 
 def reading_config(base: LereConfig, layout_seed: int | None) -> LereConfig:

@@ -88,9 +88,9 @@ def crossed_interval(strata: Sequence[np.ndarray], level: float = 0.95) -> tuple
             if n > 1:
                 parts.append((x.mean(axis=axis).var(ddof=1) / n / len(strata) ** 2, n - 1))
     mean = float(np.mean(means))
-    var = sum(v for v, _ in parts)
     if not parts:
         return mean, None
+    var = sum(v for v, _ in parts)
     if var == 0.0:
         return mean, (mean, mean)
     dof = var ** 2 / sum(v ** 2 / n for v, n in parts)
