@@ -203,6 +203,22 @@ def test_compiled_matches_numpy_reference():
     np.testing.assert_allclose(tf.attitude, ts.attitude, rtol=0, atol=1e-10)
 
 
+@pytest.mark.parametrize("h", [1e-3, 0.02])
+def test_compiled_matches_numpy_reference_for_a_tumbling_uav(h):
+    # body rates of 30-60 rad/s turn the attitude by 0.015-1.2 rad per step and RK4 stage: the kernel's
+    # carried sines and cosines (series for small increments, libm beyond) must still track the angles
+    x = np.zeros((2, 12))
+    x[:, 2] = 100.0
+    x[0, 9:12] = [30.0, -20.0, 60.0]
+    x[1, 6:12] = [0.4, -0.3, 2.5, -45.0, 35.0, -50.0]
+    state = QuadState(x, np.full((2, 4), P.hover_rotor_speed))
+    targets = np.array([[20.0, -10.0, 110.0], [-30.0, 25.0, 95.0]])
+    fast, tf = execute_fm(state, targets, P, n_steps=40, h=h, record=True)
+    slow, ts = execute_fm_reference(state, targets, P, n_steps=40, h=h, record=True)
+    np.testing.assert_allclose(tf.attitude, ts.attitude, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(tf.position, ts.position, rtol=0, atol=1e-9)
+
+
 def test_deterministic_with_seeded_rng():
     rng = np.random.default_rng(2)
     state = _random_states(rng, 4)

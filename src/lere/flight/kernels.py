@@ -63,15 +63,32 @@ def _rotor_rk4(u: float, r: float, cw: float, wb: float, inv_tm: float, h: float
     return r + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-@njit(**_JIT)
-def _deriv(vx, vy, vz, phi, th, psi, wx, wy, wz, f_s, tx, ty, tz, w_res, dvx, dvy, dvz, dwx, dwy, dwz, p):
-    """Eqs. (kinematics)-(rot_dyn): the derivative of [v, Theta, omega] (dq/dt = v is the caller's)."""
-    cf = math.cos(phi)
-    sf = math.sin(phi)
-    ct = math.cos(th)
-    st = math.sin(th)
-    cp = math.cos(psi)
-    sp = math.sin(psi)
+# Beyond this RK4 stage increment [rad] the stage's sin and cos come from libm rather than the series below.
+_SERIES_ANGLE = 0.05
+
+
+@njit(inline="always", **_JIT)
+def _shifted(s: float, c: float, d: float) -> tuple[float, float]:
+    """(sin, cos) of x + d from s = sin x, c = cos x by angle addition.
+
+    An RK4 stage or step moves an angle by a few milliradians, where the Taylor series of sin d and cos d
+    to d^7 and d^8 are exact to rounding (next terms < 1e-17 relative at |d| = 0.05): a few
+    multiplications instead of two libm calls, which were a third of the kernel's time.
+    """
+    if abs(d) < _SERIES_ANGLE:
+        d2 = d * d
+        sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
+        cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+    else:
+        sd = math.sin(d)
+        cd = math.cos(d)
+    return s * cd + c * sd, c * cd - s * sd
+
+
+@njit(inline="always", **_JIT)
+def _deriv(vx, vy, vz, sf, cf, st, ct, sp, cp, wx, wy, wz, f_s, tx, ty, tz, w_res, dvx, dvy, dvz, dwx, dwy, dwz, p):
+    """Eqs. (kinematics)-(rot_dyn): the derivative of [v, Theta, omega] (dq/dt = v is the caller's),
+    at the attitude given by the sines and cosines of roll (f), pitch (t) and yaw (p)."""
     a = f_s / p[_MASS]
     # dv = R(Theta) f_s e3 / m - g e3 + d_v, R = Rz Ry Rx (third column).
     ax = a * (cp * st * cf + sp * sf) + dvx
@@ -114,6 +131,12 @@ def fm_kernel(x, rotor, q_tgt, psi_tgt, d_v, d_w, p, n_steps, h, record, traj, s
         tgx, tgy, tgz, tpsi = q_tgt[b, 0], q_tgt[b, 1], q_tgt[b, 2], psi_tgt[b]
         dvx, dvy, dvz = d_v[b, 0], d_v[b, 1], d_v[b, 2]
         dwx, dwy, dwz = d_w[b, 0], d_w[b, 1], d_w[b, 2]
+        # sin and cos of roll, pitch and yaw: from libm once per call, then carried from step to step by
+        # _shifted (the rounding drift over a 1200-step slot is ~1e-15, far below the 1e-12 agreement
+        # with the reference)
+        sf0, cf0 = math.sin(phi), math.cos(phi)
+        st0, ct0 = math.sin(th), math.cos(th)
+        sps, cps = math.sin(psi), math.cos(psi)
         for r in range(n_steps):
             # --- Eq. (pos_vel_error) with the speed caps of docs/design.md ---
             cvx = p[_KPX] * (tgx - qx)
@@ -129,8 +152,6 @@ def fm_kernel(x, rotor, q_tgt, psi_tgt, d_v, d_w, p, n_steps, h, record, traj, s
             ey = p[_KVY] * (cvy - vy)
             ez = cvz - vz
             # [phi_d, theta_d] = T_map R_psi K_vel,xy e_v,xy
-            cps = math.cos(psi)
-            sps = math.sin(psi)
             tilt = p[_TILT]
             phi_d = sps * ex - cps * ey
             th_d = cps * ex + sps * ey
@@ -170,16 +191,26 @@ def fm_kernel(x, rotor, q_tgt, psi_tgt, d_v, d_w, p, n_steps, h, record, traj, s
             w_res = n4 + n3 - n2 - n1
             # --- Eq. (state_rk4): RK4 of the rigid body with n held ---
             a1, a2, a3, a4, a5, a6, a7, a8, a9 = _deriv(
-                vx, vy, vz, phi, th, psi, wx, wy, wz, f_s, tx, ty, tz, w_res, dvx, dvy, dvz, dwx, dwy, dwz, p)
+                vx, vy, vz, sf0, cf0, st0, ct0, sps, cps, wx, wy, wz,
+                f_s, tx, ty, tz, w_res, dvx, dvy, dvz, dwx, dwy, dwz, p)
+            sf, cf = _shifted(sf0, cf0, hh * a4)
+            st, ct = _shifted(st0, ct0, hh * a5)
+            sp, cp = _shifted(sps, cps, hh * a6)
             b1, b2, b3, b4, b5, b6, b7, b8, b9 = _deriv(
-                vx + hh * a1, vy + hh * a2, vz + hh * a3, phi + hh * a4, th + hh * a5, psi + hh * a6,
-                wx + hh * a7, wy + hh * a8, wz + hh * a9, f_s, tx, ty, tz, w_res, dvx, dvy, dvz, dwx, dwy, dwz, p)
+                vx + hh * a1, vy + hh * a2, vz + hh * a3, sf, cf, st, ct, sp, cp, wx + hh * a7, wy + hh * a8,
+                wz + hh * a9, f_s, tx, ty, tz, w_res, dvx, dvy, dvz, dwx, dwy, dwz, p)
+            sf, cf = _shifted(sf0, cf0, hh * b4)
+            st, ct = _shifted(st0, ct0, hh * b5)
+            sp, cp = _shifted(sps, cps, hh * b6)
             c1, c2, c3, c4, c5, c6, c7, c8, c9 = _deriv(
-                vx + hh * b1, vy + hh * b2, vz + hh * b3, phi + hh * b4, th + hh * b5, psi + hh * b6,
-                wx + hh * b7, wy + hh * b8, wz + hh * b9, f_s, tx, ty, tz, w_res, dvx, dvy, dvz, dwx, dwy, dwz, p)
+                vx + hh * b1, vy + hh * b2, vz + hh * b3, sf, cf, st, ct, sp, cp, wx + hh * b7, wy + hh * b8,
+                wz + hh * b9, f_s, tx, ty, tz, w_res, dvx, dvy, dvz, dwx, dwy, dwz, p)
+            sf, cf = _shifted(sf0, cf0, h * c4)
+            st, ct = _shifted(st0, ct0, h * c5)
+            sp, cp = _shifted(sps, cps, h * c6)
             d1, d2, d3, d4, d5, d6, d7, d8, d9 = _deriv(
-                vx + h * c1, vy + h * c2, vz + h * c3, phi + h * c4, th + h * c5, psi + h * c6,
-                wx + h * c7, wy + h * c8, wz + h * c9, f_s, tx, ty, tz, w_res, dvx, dvy, dvz, dwx, dwy, dwz, p)
+                vx + h * c1, vy + h * c2, vz + h * c3, sf, cf, st, ct, sp, cp, wx + h * c7, wy + h * c8,
+                wz + h * c9, f_s, tx, ty, tz, w_res, dvx, dvy, dvz, dwx, dwy, dwz, p)
             # dq/dt = v at the four stages: v, v + h/2 a, v + h/2 b, v + h c.
             nqx = qx + h6 * (6.0 * vx + h * (a1 + b1 + c1))
             nqy = qy + h6 * (6.0 * vy + h * (a2 + b2 + c2))
@@ -205,6 +236,9 @@ def fm_kernel(x, rotor, q_tgt, psi_tgt, d_v, d_w, p, n_steps, h, record, traj, s
                 status[b] = 2
                 fail_step[b] = r
                 break
+            sf0, cf0 = _shifted(sf0, cf0, nphi - phi)
+            st0, ct0 = _shifted(st0, ct0, nth - th)
+            sps, cps = _shifted(sps, cps, npsi - psi)
             qx, qy, qz, vx, vy, vz = nqx, nqy, nqz, nvx, nvy, nvz
             phi, th, psi, wx, wy, wz = nphi, nth, npsi, nwx, nwy, nwz
             r1, r2, r3, r4 = n1, n2, n3, n4
