@@ -4,6 +4,7 @@ below its starting deployment."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from lere.baselines.kmeans_ppa import kmeans_targets, ppa_mean_se
 from lere.config import RadioParams, ScenarioConfig
@@ -37,3 +38,29 @@ def test_static_search_never_scores_below_its_start():
     assert score == ppa_mean_se(targets[None], ue, sc, STATIC_REALIZATIONS, seed=5)[0]
     lo, hi = np.array(sc.region_low), np.array(sc.region_high)
     assert np.all((targets >= lo - 1e-9) & (targets <= hi + 1e-9))
+
+
+def test_fm_scores_of_a_generation_equal_lone_fm_episodes():
+    # the FM-scored stage flies a generation's candidates in one batched env; each score must be the
+    # lone episode's, bit for bit, so batching changes the search's cost and nothing else
+    from lere.env import UavCellFreeEnv, UavCellFreeVecEnv
+    from lere.experiments.oracle import fm_score, fm_scores
+
+    sc = ScenarioConfig(episode_length=4, se_window=2)
+    rng = np.random.default_rng(4)
+    lo, hi = np.array(sc.region_low), np.array(sc.region_high)
+    sets = rng.uniform(lo, hi, (3, sc.n_uavs, 3))
+    batched = fm_scores(UavCellFreeVecEnv(sc, motion="fm", num_envs=3, realizations=24), sets, seed=11)
+    env = UavCellFreeEnv(sc, motion="fm", realizations=24)
+    alone = [fm_score(env, targets, seed=11) for targets in sets]
+    np.testing.assert_array_equal(batched, alone)
+    assert len(set(alone)) == 3   # the candidates differ, so the equality pairs each with its own episode
+
+
+def test_fm_scores_rejects_a_batch_of_the_wrong_shape():
+    from lere.env import UavCellFreeVecEnv
+    from lere.experiments.oracle import fm_scores
+
+    sc = ScenarioConfig(episode_length=2, se_window=1)
+    with pytest.raises(ValueError, match="target_sets must have shape"):
+        fm_scores(UavCellFreeVecEnv(sc, motion="fm", num_envs=2, realizations=8), np.zeros((3, sc.n_uavs, 3)), seed=0)

@@ -10,7 +10,9 @@ evolution searches the M target positions in Q, in two stages:
 2. **FM-scored**: a candidate is scored by running the real FM episode (every slot each UAV commands
    the per-slot capped move toward its target, the quadrotors fly it under the flight controller, the
    downlink uses PPA power at the realized positions; the score is the episode's S_ep), starting from
-   the static winner.
+   the static winner. A generation's candidates fly together in one ``UavCellFreeVecEnv`` (one flight
+   kernel call and one radio call per slot for all of them), every sub-environment reset with the
+   layout's seed: each candidate's score is exactly the one a lone episode gives (:func:`fm_scores`).
 
 The K-means-PPA targets and the static winner are FM-scored too, so the search never reports less
 than either. The learned policies and baselines are then tested on the same layouts, and the table
@@ -30,7 +32,7 @@ from lere.config import ScenarioConfig
 from lere.experiments.core import METHOD_REWARDS, ExperimentOutput, ReproContext, Table
 from lere.experiments.convergence import main_jobs
 
-__all__ = ["TargetPolicy", "fm_score", "static_search", "search_layout", "run"]
+__all__ = ["TargetPolicy", "fm_score", "fm_scores", "static_search", "search_layout", "run"]
 
 STATIC_REALIZATIONS = 32
 """channel draws per static candidate (common random numbers: the ranking, not the level, matters; 8
@@ -64,10 +66,30 @@ def fm_score(env, targets: np.ndarray, seed: int) -> float:
     return float(run_policy_episode(env, TargetPolicy(targets), seed).metrics["S_ep"])
 
 
+def fm_scores(vec, target_sets: np.ndarray, seed: int) -> np.ndarray:
+    """:func:`fm_score` of each of the S target sets (S, M, 3), flown together in the ``UavCellFreeVecEnv``
+    ``vec`` (S sub-environments, all reset with ``seed``): entry s equals ``fm_score(env, target_sets[s], seed)``
+    for a lone env of the same scenario, motion and realizations."""
+    from lere.marl.rollout import run_episodes_batched
+
+    target_sets = np.asarray(target_sets, dtype=np.float64)
+    if target_sets.shape != (vec.num_envs, vec.n_agents, 3):
+        raise ValueError(f"target_sets must have shape (num_envs, M, 3) = ({vec.num_envs}, {vec.n_agents}, 3), "
+                         f"got {target_sets.shape}")
+    policies = [TargetPolicy(t) for t in target_sets]
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        return np.stack([p.act(o, env) for p, o, env in zip(policies, obs, vec.envs)])
+
+    rollouts = run_episodes_batched(vec, act, [seed] * vec.num_envs,
+                                    on_reset=lambda v: [p.reset(env) for p, env in zip(policies, v.envs)])
+    return np.array([r.metrics["S_ep"] for r in rollouts])
+
+
 def search_layout(ctx: ReproContext, seed: int) -> tuple[np.ndarray, float, float, int]:
     """(best targets, their S_ep, the K-means-PPA targets' S_ep, evaluations) for one test layout."""
     from lere.baselines import KMeansPPA
-    from lere.env import UavCellFreeEnv
+    from lere.env import UavCellFreeEnv, UavCellFreeVecEnv
 
     scenario = ctx.config().scenario
     env = UavCellFreeEnv(scenario, motion="fm", realizations=ctx.preset.realizations)
@@ -79,16 +101,23 @@ def search_layout(ctx: ReproContext, seed: int) -> tuple[np.ndarray, float, floa
     static, _ = static_search(scenario, env.ue_positions, kmeans.targets, bounds,
                               ctx.preset.oracle_static_generations, seed=ctx.seed + seed)
     evaluations = 0
+    vecs: dict[int, UavCellFreeVecEnv] = {}  # by generation size (the first may differ by a few)
 
-    def objective(x: np.ndarray) -> float:
+    def objective(x: np.ndarray) -> np.ndarray:      # x (3M, S): scipy's vectorized layout
         nonlocal evaluations
-        evaluations += 1
-        return -fm_score(env, x.reshape(scenario.n_uavs, 3), seed)
+        sets = np.ascontiguousarray(np.atleast_2d(x.T)).reshape(-1, scenario.n_uavs, 3)
+        size = len(sets)
+        if size not in vecs:
+            vecs[size] = UavCellFreeVecEnv(scenario, motion="fm", num_envs=size,
+                                           realizations=ctx.preset.realizations)
+        evaluations += size
+        return -fm_scores(vecs[size], sets, seed)
 
-    baseline = -objective(kmeans.targets.reshape(-1))
-    candidates = [(baseline, kmeans.targets), (-objective(static.reshape(-1)), static)]
+    baseline = -float(objective(kmeans.targets.reshape(-1, 1))[0])
+    candidates = [(baseline, kmeans.targets), (-float(objective(static.reshape(-1, 1))[0]), static)]
     res = differential_evolution(objective, bounds, x0=static.reshape(-1), maxiter=ctx.preset.oracle_generations,
-                                 popsize=2, seed=ctx.seed + seed, polish=False, init="latinhypercube", tol=0.0)
+                                 popsize=2, seed=ctx.seed + seed, polish=False, init="latinhypercube", tol=0.0,
+                                 vectorized=True, updating="deferred")
     candidates.append((-float(res.fun), res.x.reshape(scenario.n_uavs, 3)))
     best_score, best = max(candidates, key=lambda c: c[0])
     return best, best_score, baseline, evaluations
