@@ -142,7 +142,8 @@ def static_search(scenario: ScenarioConfig, ue_positions: np.ndarray, start: np.
 
 
 def _policy_scores(ctx: ReproContext, seeds: list[int]) -> dict[str, list[float]]:
-    """FM-test S_ep of the FM-trained policies and the baselines on the oracle's layouts."""
+    """FM-test S_ep of the FM-trained policies and the baselines on the oracle's layouts (one ``evaluate`` per
+    policy: batched where the policy allows it, with the one-by-one results)."""
     from lere.baselines import POLICIES
     from lere.marl import evaluate, load_run
 
@@ -153,12 +154,10 @@ def _policy_scores(ctx: ReproContext, seeds: list[int]) -> dict[str, list[float]
     for method in METHOD_REWARDS:
         job = jobs[(method, "fm", ctx.preset.seeds[0])]
         _, agent, _ = load_run(Path(job.out) / "train")
-        scores[f"{method}-FM"] = [float(evaluate(agent.policy(), scenario, motion="fm", episodes=1, seed=s).S_ep[0])
-                                  for s in seeds]
+        scores[f"{method}-FM"] = [float(v) for v in evaluate(agent.policy(), scenario, motion="fm", seeds=seeds).S_ep]
     baselines = (("kmeans-ppa", "K-means-PPA"), ("lloyd-ppa", "Lloyd-PPA"), ("random", "Random"), ("hover", "Hover"))
     for name, label in baselines:
-        scores[label] = [float(evaluate(POLICIES[name](), scenario, motion="fm", episodes=1, seed=s).S_ep[0])
-                         for s in seeds]
+        scores[label] = [float(v) for v in evaluate(POLICIES[name](), scenario, motion="fm", seeds=seeds).S_ep]
     return scores
 
 
