@@ -8,7 +8,8 @@ record, bookkeeping). The reference step replaces the compiled flight kernel by 
 loop (``execute_fm_reference``); the radio engine has no plain per-realization reference, so its
 share is the same in both. Then the batched environment (``UavCellFreeVecEnv``, docs/design.md
 "Batched environment"): steps/s for E = 1, 4, 16 episodes per step against E sequential envs, and
-``evaluate`` of 20 FM test episodes (R = eval_realizations) one by one against all at once, each pair
+``evaluate`` of 20 FM test episodes (R = eval_realizations) one by one against all at once, and one generation of
+the oracle's FM-scored search (24 candidates of one layout: ``fm_score`` one by one against ``fm_scores``), each pair
 timed in the same run. One process, one thread. Example::
 
     python benchmarks/bench_env.py            # or: lere bench env
@@ -114,6 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"target: <= {TARGET_MS:.1f} ms per step ({status})")
     _batched_steps(cfg, reward, args.quick)
     _batched_evaluation(cfg, args.quick)
+    _oracle_generation(cfg, args.quick)
     return 0
 
 
@@ -178,6 +180,30 @@ def _batched_evaluation(cfg, quick: bool) -> None:
           f"(S_ep, PER_ep identical: {same})")
     status = "met" if ratio >= EVAL_TARGET_RATIO else "MISSED"
     print(f"target: batched evaluation >= {EVAL_TARGET_RATIO:.0f}x faster ({status})")
+
+
+def _oracle_generation(cfg, quick: bool) -> None:
+    """One FM-scored generation of the oracle (popsize 2 x 3M = 24 target sets, one layout): lone episodes against
+    the batched env."""
+    from dataclasses import replace
+
+    from lere.env import UavCellFreeEnv, UavCellFreeVecEnv
+    from lere.experiments.oracle import fm_score, fm_scores
+
+    if quick:
+        cfg = replace(cfg, episode_length=10)
+    rng = np.random.default_rng(5)
+    candidates = rng.uniform(cfg.region_low, cfg.region_high, (2 * 3 * cfg.n_uavs, cfg.n_uavs, 3))
+    env = UavCellFreeEnv(cfg, motion="fm")
+    vec = UavCellFreeVecEnv(cfg, motion="fm", num_envs=len(candidates))
+    t0 = time.perf_counter()
+    alone = [fm_score(env, targets, seed=10_000) for targets in candidates]
+    t1 = time.perf_counter()
+    batched = fm_scores(vec, candidates, seed=10_000)
+    t2 = time.perf_counter()
+    print(f"\noracle, one FM-scored generation ({len(candidates)} candidates, T={cfg.episode_length}, "
+          f"R={cfg.radio.realizations}): one by one {t1 - t0:.1f} s, batched {t2 - t1:.1f} s, ratio "
+          f"{(t1 - t0) / (t2 - t1):.2f}x (scores identical: {np.array_equal(alone, batched)})")
 
 
 if __name__ == "__main__":
