@@ -66,6 +66,11 @@ def fm_score(env, targets: np.ndarray, seed: int) -> float:
     return float(run_policy_episode(env, TargetPolicy(targets), seed).metrics["S_ep"])
 
 
+def _target_sets(x: np.ndarray, n_uavs: int) -> np.ndarray:
+    """scipy's vectorized candidates x (3M, S) as S target sets (S, M, 3)."""
+    return np.ascontiguousarray(x.T).reshape(-1, n_uavs, 3)
+
+
 def fm_scores(vec, target_sets: np.ndarray, seed: int) -> np.ndarray:
     """:func:`fm_score` of each of the S target sets (S, M, 3), flown together in the ``UavCellFreeVecEnv``
     ``vec`` (S sub-environments, all reset with ``seed``): entry s equals ``fm_score(env, target_sets[s], seed)``
@@ -103,9 +108,9 @@ def search_layout(ctx: ReproContext, seed: int) -> tuple[np.ndarray, float, floa
     evaluations = 0
     vecs: dict[int, UavCellFreeVecEnv] = {}  # by generation size (the first may differ by a few)
 
-    def objective(x: np.ndarray) -> np.ndarray:      # x (3M, S): scipy's vectorized layout
+    def objective(x: np.ndarray) -> np.ndarray:
         nonlocal evaluations
-        sets = np.ascontiguousarray(np.atleast_2d(x.T)).reshape(-1, scenario.n_uavs, 3)
+        sets = _target_sets(x, scenario.n_uavs)
         size = len(sets)
         if size not in vecs:
             vecs[size] = UavCellFreeVecEnv(scenario, motion="fm", num_envs=size,
@@ -131,8 +136,8 @@ def static_search(scenario: ScenarioConfig, ue_positions: np.ndarray, start: np.
     batched radio call."""
     m = scenario.n_uavs
 
-    def objective(x: np.ndarray) -> np.ndarray:      # x (3M, S): scipy's vectorized layout
-        sets = np.ascontiguousarray(x.T).reshape(-1, m, 3)
+    def objective(x: np.ndarray) -> np.ndarray:
+        sets = _target_sets(x, m)
         return -ppa_mean_se(sets, ue_positions, scenario, STATIC_REALIZATIONS, seed=seed)
 
     res = differential_evolution(objective, bounds, x0=np.asarray(start, dtype=np.float64).reshape(-1),

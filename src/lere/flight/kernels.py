@@ -63,7 +63,7 @@ def _rotor_rk4(u: float, r: float, cw: float, wb: float, inv_tm: float, h: float
     return r + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-# Beyond this RK4 stage increment [rad] the stage's sin and cos come from libm rather than the series below.
+# Beyond this angle increment [rad] (an RK4 stage's or a step's) _shifted takes sin d and cos d from libm.
 _SERIES_ANGLE = 0.05
 
 
