@@ -9,6 +9,7 @@ every slot): the median time of one update of the stacked implementation (lere.m
 the plain per-agent loop (lere.marl.reference) on the same batches. The shared learner (the default:
 batch 256, an update every 4 slots): one critic+actor update pair. Then a few FM training episodes
 with each learner, reporting env steps per second including updates and the ratio shared / paper,
+the shared learner's episodes stepped together in one batched env (``num_envs``) against one by one,
 and what a paper-scale run costs on one core.
 """
 
@@ -83,11 +84,12 @@ def main() -> None:
           f"{per_step_paper / per_step_shared:.2f} x")
 
     episodes = 2 if args.quick else 4
-    rates = {}
+    rates, bench_cfgs = {}, {}
     for label, cfg in (("paper", paper_cfg), ("shared", base)):
         warmup = cfg.maddpg.batch_size  # updates start as soon as a batch is in the buffer
         bench_cfg = dataclasses.replace(cfg, maddpg=dataclasses.replace(
             cfg.maddpg, warmup_steps=warmup, eval_every=10_000, checkpoint_every=10_000, eval_episodes=1))
+        bench_cfgs[label] = bench_cfg
         t0, c0 = time.perf_counter(), time.process_time()
         result = train(bench_cfg, "lere_opt", motion="fm", episodes=episodes, seed=0, progress=False,
                        eval_seeds=(10_000,))
@@ -98,6 +100,16 @@ def main() -> None:
               f"env steps in {wall:.1f} s wall, {cpu:.1f} s CPU = {1.0 / rates[label]:.1f} env steps per CPU second "
               "(set-up and the final evaluation included)")
     print(f"  shared / paper throughput: {rates['paper'] / rates['shared']:.2f} x")
+    # the same training with the episodes stepped together (maddpg.num_envs): same transitions, same updates
+    shared_cfg = bench_cfgs["shared"]
+    vec_cfg = dataclasses.replace(shared_cfg, maddpg=dataclasses.replace(shared_cfg.maddpg, num_envs=episodes))
+    t0, c0 = time.perf_counter(), time.process_time()
+    result = train(vec_cfg, "lere_opt", motion="fm", episodes=episodes, seed=0, progress=False, eval_seeds=(10_000,))
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    print(f"End-to-end FM training, shared learner, num_envs = {episodes} (the {episodes} episodes in one batched "
+          f"env): {result.env_steps} env steps in {wall:.1f} s wall, {cpu:.1f} s CPU = "
+          f"{result.env_steps / cpu:.1f} env steps per CPU second; against num_envs = 1: "
+          f"{rates['shared'] * result.env_steps / cpu:.2f} x")
     env_cpu = _env_step_cpu(sc, 20 if args.quick else 60)
     paper_steps = 2_000 * sc.episode_length
     print(f"  FM env step {env_cpu * 1e3:.1f} ms CPU; one core trains the paper learner's 2000-episode preset in about "

@@ -100,6 +100,10 @@ class MaddpgConfig:
     update_every: int = param(4, "env steps between update rounds (paper 1; one update per 4 steps spends the "
                               "budget on more episodes)", 1, None)
     updates_per_round: int = param(1, "gradient updates per update round", 1, None)
+    num_envs: int = param(1, "training episodes stepped together in one UavCellFreeVecEnv: their transitions enter "
+                          "the buffer in sub-environment order and the update schedule counts every one, so "
+                          "updates per transition stay the same (a group of E episodes shares its first "
+                          "episode's noise std); 1: one env per episode", 1, 1024)
     noise: str = param("ou", "exploration process: 'gaussian' (independent per step) or 'ou' (Ornstein-Uhlenbeck, "
                        "correlated over slots, so a position offset persists long enough for the flight "
                        "dynamics to act on it)", choices=("gaussian", "ou"))

@@ -7,6 +7,7 @@ Examples::
     lere train --preset smoke --out /tmp/smoke            # a few short episodes (CI)
     lere train --resume runs/lere_fm                      # continue a killed run from its checkpoint
     lere train --resume runs/lere_fm --episodes 500       # ... or extend it
+    lere train --num-envs 4 --out runs/lere_fm4           # four training episodes per batched env step
 
 The run directory holds config.toml (the resolved config), run.json, reward.py, metrics.csv /
 metrics.jsonl (per episode: S_ep, PER_ep, return, steps/s, reward-component mean/var across agents,
@@ -19,6 +20,7 @@ resume with --resume) or failed (with the error; e.g. a reward step that overran
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -47,6 +49,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", default="cpu", help="torch device: cpu or cuda (default cpu)")
     parser.add_argument("--threads", type=int, default=1,
                         help="torch CPU threads (default 1: two jobs in parallel beat two threads)")
+    parser.add_argument("--num-envs", type=int, default=None, metavar="E",
+                        help="training episodes stepped together in one batched env (maddpg.num_envs; default 1)")
 
 
 def _reward_file(name: str) -> object:
@@ -107,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
                                           ("--force", args.force), ("--flight-profile", args.flight_profile),
                                           ("--ue-layout", args.ue_layout),
                                           ("--layout-seed", args.layout_seed is not None),
+                                          ("--num-envs", args.num_envs is not None),
                                           ("--seed", args.seed is not None), ("--out", args.out)) if value]
         if given:
             raise ValueError(f"--resume RUN continues the stored run with its own config, reward and seed: drop "
@@ -133,6 +138,10 @@ def run(args: argparse.Namespace) -> int:
         if args.preset is not None:
             config, preset_episodes = apply_preset(config, args.preset)
             episodes = preset_episodes if episodes is None else episodes
+        if args.num_envs is not None:
+            if args.num_envs < 1:
+                raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")
+            config = dataclasses.replace(config, maddpg=dataclasses.replace(config.maddpg, num_envs=args.num_envs))
         if args.reward is not None:
             from lere.rewards import NAMED_REWARDS
 

@@ -44,6 +44,9 @@ def train_group(job: TrainJob) -> dict[str, Any]:
     if not job.members:
         raise ValueError("job.members: a group job needs at least one member")
     mc, sc = job.config.maddpg, job.config.scenario
+    if mc.num_envs != 1:
+        raise ValueError(f"MaddpgConfig.num_envs = {mc.num_envs}: relabelled group training steps one env whose "
+                         "episodes rotate over the candidates; set num_envs = 1 or EvolutionConfig.relabel = false")
     rewards = [load_reward(code, name=name) for name, code, _ in job.members]
     k_n = len(rewards)
     # the seeding of lere.marl.train, so that a group of one reproduces independent training

@@ -16,6 +16,7 @@ such a, so the tanh head respects the power constraint exactly.
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -27,7 +28,26 @@ from lere.marl.noise import make_noise
 from lere.marl.replay import Batch
 
 __all__ = ["MADDPG", "MaddpgPolicy", "batch_to_tensors", "learner_state", "restore_learner_state",
-           "attach_training_state", "actor_step_and_soft_updates"]
+           "attach_training_state", "actor_step_and_soft_updates", "policy_actions"]
+
+
+def policy_actions(agent: Any, obs: np.ndarray, explore: bool,
+                   forward: Callable[[torch.Tensor], torch.Tensor]) -> np.ndarray:
+    """A learner's ``act``: ``forward`` (M, O) -> (M, A) on each episode of ``obs`` (M, O) or (E, M, O),
+    then ``agent.noise`` on the whole when ``explore``.
+
+    One forward per episode, not one over the batch: torch's batched product rounds differently
+    (~1e-8) from the one-episode products, and an episode's actions must not depend on which episodes
+    share its batch; the forwards cost ~0.1 ms against the env step's milliseconds."""
+    obs = np.asarray(obs, dtype=np.float32)
+    m, o = agent.n_agents, agent.obs_dim
+    if obs.shape[-2:] != (m, o) or obs.ndim not in (2, 3):
+        raise ValueError(f"obs must have shape ({m}, {o}) or (E, {m}, {o}), got {obs.shape}")
+    with torch.no_grad():
+        actions = np.stack([forward(torch.as_tensor(one, device=agent.device)).cpu().numpy()
+                            for one in obs.reshape(-1, m, o)])
+    actions = actions.reshape(*obs.shape[:-1], agent.action_dim)
+    return agent.noise.perturb(actions, agent.episode) if explore else actions
 
 
 def batch_to_tensors(batch: Batch, device: torch.device) -> dict[str, torch.Tensor]:
@@ -71,20 +91,19 @@ class MADDPG:
 
     # ------------------------------------------------------------------------------------------
     def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray:
-        """Actions (M, A) in [-1, 1] for local observations (M, O); ``explore`` adds the noise."""
-        obs = np.asarray(obs, dtype=np.float32)
-        if obs.shape != (self.n_agents, self.obs_dim):
-            raise ValueError(f"obs must have shape ({self.n_agents}, {self.obs_dim}), got {obs.shape}")
-        with torch.no_grad():
-            out = self.actor(torch.as_tensor(obs, device=self.device).unsqueeze(1))[:, 0, :]
-        actions = out.cpu().numpy()
-        return self.noise.perturb(actions, self.episode) if explore else actions
+        """Actions (M, A) in [-1, 1] for local observations (M, O), or (E, M, A) for E episodes' (E, M, O);
+        ``explore`` adds the noise."""
+        return policy_actions(self, obs, explore, self._forward)
+
+    def _forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.actor(obs.unsqueeze(1))[:, 0, :]
 
     def behaviour_action(self, obs: np.ndarray, step: int) -> np.ndarray:
-        """The exploration action at env step ``step`` (counted over the run): uniform in the box
-        during the first ``warmup_steps`` steps, then the actor's action plus the noise."""
+        """The exploration action at env step ``step`` (counted over the run) for observations (M, O) or
+        (E, M, O): uniform in the box during the first ``warmup_steps`` steps, then the actor's action
+        plus the noise."""
         if step < self.config.warmup_steps:
-            return self.noise.uniform((self.n_agents, self.action_dim))
+            return self.noise.uniform((*np.shape(obs)[:-1], self.action_dim))
         return self.act(obs, explore=True)
 
     def update_due(self, steps_done: int, buffer_size: int) -> bool:
@@ -217,8 +236,5 @@ class MaddpgPolicy:
         return self.agent.act(obs, explore=False)
 
     def act_batch(self, obs: np.ndarray, envs: Any) -> np.ndarray:
-        """``act`` for E episodes, obs (E, M, O) -> (E, M, A). One forward per episode, not one over the
-        batch: torch's batched product rounds differently (~1e-8) from the one-row products ``act`` does,
-        and an episode's actions must not depend on which episodes share its batch; the forwards cost
-        ~0.1 ms against the env step's milliseconds."""
-        return np.stack([self.agent.act(o, explore=False) for o in np.asarray(obs)])
+        """``act`` for E episodes, obs (E, M, O) -> (E, M, A) (see :func:`policy_actions`)."""
+        return self.agent.act(obs, explore=False)

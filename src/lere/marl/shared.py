@@ -36,7 +36,7 @@ import torch
 from lere.config import MaddpgConfig, ScenarioConfig
 from lere.env.observation import observation_dim, observation_layout
 from lere.marl.maddpg import (MaddpgPolicy, actor_step_and_soft_updates, attach_training_state, batch_to_tensors,
-                              learner_state, restore_learner_state)
+                              learner_state, policy_actions, restore_learner_state)
 from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent, soft_update_
 from lere.marl.prior import ObservationPrior
 from lere.marl.replay import Batch
@@ -116,17 +116,16 @@ class SharedMADDPG:
 
     # ------------------------------------------------------------------------------------------
     def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray:
-        """Actions (M, A) in [-1, 1] for local observations (M, O); ``explore`` adds the noise."""
-        obs = np.asarray(obs, dtype=np.float32)
-        if obs.shape != (self.n_agents, self.obs_dim):
-            raise ValueError(f"obs must have shape ({self.n_agents}, {self.obs_dim}), got {obs.shape}")
-        with torch.no_grad():
-            x, prior_z = self._actor_input(torch.as_tensor(obs, device=self.device))
-            actions = self._policy(self.actor, x, prior_z)[0].cpu().numpy()
-        return self.noise.perturb(actions, self.episode) if explore else actions
+        """Actions (M, A) in [-1, 1] for local observations (M, O), or (E, M, A) for E episodes' (E, M, O);
+        ``explore`` adds the noise."""
+        return policy_actions(self, obs, explore, self._forward)
+
+    def _forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self._policy(self.actor, *self._actor_input(obs))[0]
 
     def behaviour_action(self, obs: np.ndarray, step: int) -> np.ndarray:
-        """The exploration action: the policy plus noise from the first step (no uniform warm-up)."""
+        """The exploration action for (M, O) or (E, M, O): the policy plus noise from the first step (no
+        uniform warm-up)."""
         return self.act(obs, explore=True)
 
     def update_due(self, steps_done: int, buffer_size: int) -> bool:

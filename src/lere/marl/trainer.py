@@ -30,7 +30,7 @@ import numpy as np
 import torch
 
 from lere.config import LereConfig, save_config
-from lere.env import UavCellFreeEnv
+from lere.env import UavCellFreeEnv, UavCellFreeVecEnv
 from lere.env.uav_env import MOTIONS
 from lere.io import atomic_write_json, atomic_write_text
 from lere.marl.evaluation import EvalResult, eval_row, evaluate
@@ -39,7 +39,7 @@ from lere.marl.plots import plot_learning_curve
 from lere.marl.presets import TRAIN_PRESETS, apply_preset
 from lere.marl.replay import ReplayBuffer
 from lere.marl.rollout import (Transition, buffer_rng, episode_seed, periodic_test_seeds, run_episode,
-                               seed_everything)
+                               run_episodes_batched, seed_everything)
 from lere.rewards.terms import EpisodeTermStats
 from lere.marl.rundir import (CHECKPOINT_FORMAT, RUN_FORMAT, checkpoint_state, config_diff, load_checkpoint,
                               load_run_config, mark_run, prepare_run_dir, read_run_json, restore_checkpoint,
@@ -201,38 +201,49 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
     t_start = time.perf_counter()
     final_eval: EvalResult | None = None
     stopped = False
+    vecs: dict[int, UavCellFreeVecEnv] = {}
     try:
-        for episode in range(start_episode, total_episodes):
-            row = _run_episode(env, reward_obj, agent, buffer, episode, seed, env_steps)
-            env_steps += config.scenario.episode_length
-            agent.episode = episode + 1
-            history.append(row)
-            done_all = episode + 1 == total_episodes
-            if (episode + 1) % mc.eval_every == 0 or done_all:
+        episode = start_episode
+        while episode < total_episodes:
+            # groups of num_envs episodes, aligned to multiples of num_envs so a resumed run regroups alike
+            end = min(total_episodes, (episode // mc.num_envs + 1) * mc.num_envs)
+            if mc.num_envs == 1:
+                rows = [_run_episode(env, reward_obj, agent, buffer, episode, seed, env_steps)]
+            else:
+                if end - episode not in vecs:
+                    vecs[end - episode] = UavCellFreeVecEnv(config.scenario, motion=motion, num_envs=end - episode)
+                rows = _run_group(vecs[end - episode], reward_obj, agent, buffer, episode, seed, env_steps)
+            env_steps += (end - episode) * config.scenario.episode_length
+            agent.episode = end
+            history += rows
+            done_all = end == total_episodes
+            if _crosses(episode, end, mc.eval_every) or done_all:
                 result = evaluate(agent.policy(), config.scenario, motion=motion, seeds=test_seeds,
                                   realizations=config.scenario.radio.realizations, reward=reward_obj,
                                   keep_records=done_all)
-                evaluations.append({"episode": episode + 1, **eval_row(result)})
+                evaluations.append({"episode": end, **eval_row(result)})
                 if done_all:
                     final_eval = result
             if tb is not None:
-                for key, value in row.items():
-                    if key != "episode" and isinstance(value, (int, float)) and math.isfinite(value):
-                        tb.add_scalar(f"train/{key}", value, episode + 1)
-                if evaluations and evaluations[-1]["episode"] == episode + 1:
-                    tb.add_scalar("eval/S_ep", evaluations[-1]["S_ep_mean"], episode + 1)
-                    tb.add_scalar("eval/PER_ep", evaluations[-1]["PER_ep_mean"], episode + 1)
-            stop = bool(callback(row)) if callback is not None else False
-            if run_dir is not None and ((episode + 1) % mc.checkpoint_every == 0 or done_all or stop):
+                for row in rows:
+                    for key, value in row.items():
+                        if key != "episode" and isinstance(value, (int, float)) and math.isfinite(value):
+                            tb.add_scalar(f"train/{key}", value, row["episode"])
+                if evaluations and evaluations[-1]["episode"] == end:
+                    tb.add_scalar("eval/S_ep", evaluations[-1]["S_ep_mean"], end)
+                    tb.add_scalar("eval/PER_ep", evaluations[-1]["PER_ep_mean"], end)
+            stop = any([bool(callback(row)) for row in rows]) if callback is not None else False
+            if run_dir is not None and (_crosses(episode, end, mc.checkpoint_every) or done_all or stop):
                 save_checkpoint(run_dir / "checkpoint.pt", checkpoint_state(
-                    agent, buffer, mc.save_buffer, episode + 1, env_steps, history, evaluations))
+                    agent, buffer, mc.save_buffer, end, env_steps, history, evaluations))
                 write_metrics(run_dir, history, evaluations)
                 plot_learning_curve(history, run_dir / "learning_curve.png", evaluations,
                                     title=f"{reward_name} ({motion.upper()}), seed {seed}")
-                atomic_write_json(run_dir / "run.json", {**run_meta, "episodes_done": episode + 1})
-            bar.set_postfix(S_ep=f"{row['S_ep']:.2f}", PER_ep=f"{row['PER_ep']:.3f}",
-                            sps=f"{row['steps_per_s']:.0f}", refresh=False)
-            bar.update(1)
+                atomic_write_json(run_dir / "run.json", {**run_meta, "episodes_done": end})
+            bar.set_postfix(S_ep=f"{rows[-1]['S_ep']:.2f}", PER_ep=f"{rows[-1]['PER_ep']:.3f}",
+                            sps=f"{rows[-1]['steps_per_s']:.0f}", refresh=False)
+            bar.update(end - episode)
+            episode = end
             if stop:
                 stopped = True
                 break
@@ -261,33 +272,67 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
                        wall_time=wall, final_eval=final_eval, stopped_early=stopped, metadata=run_meta)
 
 
-def _run_episode(env: UavCellFreeEnv, reward: Any, agent: Learner, buffer: ReplayBuffer, episode: int, seed: int,
-                 env_steps: int) -> dict[str, Any]:
-    """One exploration episode with its updates; returns the episode's history row."""
+def _crosses(start: int, end: int, every: int) -> bool:
+    """Whether a multiple of ``every`` lies in the episode counts start+1 .. end."""
+    return end // every > start // every
+
+
+def _store_and_update(agent: Learner, buffer: ReplayBuffer, tr: Transition, steps_done: int,
+                      acc: EpisodeTermStats, losses: dict[str, list[float]]) -> None:
+    """Store one transition, accumulate its reward terms, and run the update round due after the run's
+    ``steps_done``-th transition."""
     mc = agent.config
-    t0 = time.perf_counter()
-    acc = EpisodeTermStats(env.n_agents)
-    losses: dict[str, list[float]] = {}
+    buffer.add(tr.obs, tr.actions, tr.rewards, tr.next_obs)
+    acc.add(tr.rewards, tr.info["reward_terms"], tr.info["record"])
+    if agent.update_due(steps_done, len(buffer)):
+        for _ in range(mc.updates_per_round):
+            for key, value in agent.update(buffer.sample(mc.batch_size)).items():
+                losses.setdefault(key, []).append(value)
 
-    def on_step(tr: Transition) -> None:
-        buffer.add(tr.obs, tr.actions, tr.rewards, tr.next_obs)
-        acc.add(tr.rewards, tr.info["reward_terms"], tr.info["record"])
-        if agent.update_due(env_steps + tr.t + 1, len(buffer)):
-            for _ in range(mc.updates_per_round):
-                for key, value in agent.update(buffer.sample(mc.batch_size)).items():
-                    losses.setdefault(key, []).append(value)
 
-    # env.t is the slot about to run, so env_steps + env.t counts the run's steps before this one
-    rollout = run_episode(env, lambda obs: agent.behaviour_action(obs, env_steps + env.t),
-                          episode_seed(seed, episode), on_step=on_step, reward=reward)
-    elapsed = time.perf_counter() - t0
-    row: dict[str, Any] = {"episode": episode + 1, "S_ep": rollout.metrics["S_ep"],
-                           "PER_ep": rollout.metrics["PER_ep"], **acc.summary().to_row(),
-                           "steps_per_s": rollout.slots / elapsed, "noise_std": agent.noise.std(episode),
-                           "updates": agent.updates}
+def _history_row(episode: int, metrics: dict[str, float], acc: EpisodeTermStats, steps_per_s: float,
+                 agent: Learner, noise_episode: int, losses: dict[str, list[float]]) -> dict[str, Any]:
+    row: dict[str, Any] = {"episode": episode + 1, "S_ep": metrics["S_ep"], "PER_ep": metrics["PER_ep"],
+                           **acc.summary().to_row(), "steps_per_s": steps_per_s,
+                           "noise_std": agent.noise.std(noise_episode), "updates": agent.updates}
     for key in ("critic_loss", "actor_loss", "q_mean", "critic_grad_norm", "actor_grad_norm", "residual_rms"):
         row[key] = float(np.mean(losses[key])) if key in losses else None
     return row
+
+
+def _run_episode(env: UavCellFreeEnv, reward: Any, agent: Learner, buffer: ReplayBuffer, episode: int, seed: int,
+                 env_steps: int) -> dict[str, Any]:
+    """One exploration episode with its updates; returns the episode's history row."""
+    t0 = time.perf_counter()
+    acc = EpisodeTermStats(env.n_agents)
+    losses: dict[str, list[float]] = {}
+    # env.t is the slot about to run, so env_steps + env.t counts the run's steps before this one
+    rollout = run_episode(env, lambda obs: agent.behaviour_action(obs, env_steps + env.t),
+                          episode_seed(seed, episode),
+                          on_step=lambda tr: _store_and_update(agent, buffer, tr, env_steps + tr.t + 1, acc, losses),
+                          reward=reward)
+    return _history_row(episode, rollout.metrics, acc, rollout.slots / (time.perf_counter() - t0), agent, episode,
+                        losses)
+
+
+def _run_group(vec: UavCellFreeVecEnv, reward: Any, agent: Learner, buffer: ReplayBuffer, first: int, seed: int,
+               env_steps: int) -> list[dict[str, Any]]:
+    """Episodes first .. first+E-1 stepped together, each on its own episode seed, with the updates due;
+    one history row each (the group's mean losses and throughput). Slot t's transitions are the run's
+    steps env_steps + t*E + 1 .. env_steps + (t+1)*E, in sub-environment order."""
+    e_count = vec.num_envs
+    t0 = time.perf_counter()
+    accs = [EpisodeTermStats(vec.n_agents) for _ in range(e_count)]
+    losses: dict[str, list[float]] = {}
+    rollouts = run_episodes_batched(
+        vec, lambda obs: agent.behaviour_action(obs, env_steps + vec.t * e_count),
+        [episode_seed(seed, first + e) for e in range(e_count)],
+        on_step=lambda e, tr: _store_and_update(agent, buffer, tr, env_steps + tr.t * e_count + e + 1, accs[e],
+                                                losses),
+        reward=reward)
+    steps_per_s = sum(r.slots for r in rollouts) / (time.perf_counter() - t0)
+    return [_history_row(first + e, r.metrics, accs[e], steps_per_s, agent, first, losses)
+            for e, r in enumerate(rollouts)]
 
 
 # ----------------------------------------------------------------------------------------------
