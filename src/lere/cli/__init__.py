@@ -19,6 +19,7 @@ from pathlib import Path
 
 from lere import __version__
 from lere.config import ConfigError, LereConfig
+from lere.interrupts import caused_by_ctrl_c
 
 __all__ = ["main", "COMMANDS", "EXIT_INTERRUPTED"]
 
@@ -159,7 +160,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, FileNotFoundError, FileExistsError, IsADirectoryError, ValueError) as exc:
         print(f"lere {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # a command with something to resume says how in its own run()
+    except (KeyboardInterrupt, SystemError) as exc:  # a command with something to resume says how in its own run()
+        if not caused_by_ctrl_c(exc):  # a Ctrl-C inside a compiled call arrives as a SystemError (lere.interrupts)
+            raise
         print(f"lere {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
 

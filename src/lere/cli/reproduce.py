@@ -29,6 +29,7 @@ import sys
 from lere.cli import EXIT_INTERRUPTED, add_common_arguments, add_designer_arguments, configured, designer_changes, seed_of
 from lere.config import FLIGHT_PROFILES
 from lere.experiments.presets import PRESETS
+from lere.interrupts import caused_by_ctrl_c
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -74,7 +75,9 @@ def run(args: argparse.Namespace) -> int:
         reproduce(preset=args.preset, out=out, only=args.only, config=with_designer(args), seed=seed_of(args),
                   progress=not args.no_progress, force=args.force, backend=args.backend, address=args.address,
                   workers=args.workers, ue_layout=args.ue_layout, layout_seeds=args.layout_seeds)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as exc:
+        if not caused_by_ctrl_c(exc):  # a Ctrl-C inside a compiled call arrives as a SystemError (lere.interrupts)
+            raise
         print(f"lere reproduce: interrupted; finished experiments are kept under {out}: run the same command again "
               "to continue", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -47,6 +47,7 @@ from lere.evolution.records import RUN_FORMAT, TIE_S_EP, Candidate, EvolutionRes
 from lere.evolution.report import candidates_csv, plot_rounds, render_report
 from lere.evolution.rlac import EpisodeBank, ScreenResult, screen_candidate
 from lere.evolution.training import DEFAULT_TRAINER
+from lere.interrupts import caused_by_ctrl_c
 from lere.io import atomic_write_json, atomic_write_text
 from lere.jobs import TrainJob, check_backend, keyed_config, run_jobs, save_result, stored_result
 
@@ -421,6 +422,11 @@ def _start(config: LereConfig, out: Path, seed: int, resume: bool, designer: Des
         return run.run()
     except KeyboardInterrupt:
         run.save_run_json("interrupted")  # every finished step is on disk; --resume continues from there
+        raise
+    except Exception as exc:
+        if caused_by_ctrl_c(exc):         # a Ctrl-C inside a compiled call arrives wrapped
+            run.save_run_json("interrupted")
+            raise KeyboardInterrupt from exc
         raise
 
 

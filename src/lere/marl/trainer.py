@@ -32,6 +32,7 @@ import torch
 from lere.config import LereConfig, save_config
 from lere.env import UavCellFreeEnv, UavCellFreeVecEnv
 from lere.env.uav_env import MOTIONS
+from lere.interrupts import caused_by_ctrl_c
 from lere.io import atomic_write_json, atomic_write_text
 from lere.marl.evaluation import EvalResult, eval_row, evaluate
 from lere.marl.learner import Learner, make_learner
@@ -252,8 +253,14 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
             mark_run(run_dir, "interrupted", interrupted_in=len(history) + 1)
         raise
     except Exception as exc:
+        interrupted = caused_by_ctrl_c(exc)   # a Ctrl-C inside a compiled call arrives wrapped
         if run_dir is not None:
-            mark_run(run_dir, "failed", error=f"{type(exc).__name__}: {exc}", failed_in=len(history) + 1)
+            if interrupted:
+                mark_run(run_dir, "interrupted", interrupted_in=len(history) + 1)
+            else:
+                mark_run(run_dir, "failed", error=f"{type(exc).__name__}: {exc}", failed_in=len(history) + 1)
+        if interrupted:
+            raise KeyboardInterrupt from exc
         raise
     finally:
         bar.close()
