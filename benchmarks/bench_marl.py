@@ -8,8 +8,9 @@ environment's observation width. The paper's learner (MaddpgConfig.paper(): batc
 every slot): the median time of one update of the stacked implementation (lere.marl.MADDPG) against
 the plain per-agent loop (lere.marl.reference) on the same batches. The shared learner (the default:
 batch 256, an update every 4 slots): one critic+actor update pair. Then a few FM training episodes
-with each learner, reporting env steps per second including updates and the ratio shared / paper,
-the shared learner's episodes stepped together in one batched env (``num_envs``) against one by one,
+with each learner (and the default at hidden 128x128 with an update every 8 slots, "shared-fast"),
+reporting env steps per CPU second once every learner updates, and the ratios against the paper's;
+the shared learner's episodes stepped together in one batched env (``num_envs``) against one by one;
 and what a paper-scale run costs on one core.
 """
 
@@ -83,33 +84,40 @@ def main() -> None:
           f"({sh.prior}) {per_step_shared * 1e3:.2f} ms (every {sh.update_every}); ratio "
           f"{per_step_paper / per_step_shared:.2f} x")
 
-    episodes = 2 if args.quick else 4
-    rates, bench_cfgs = {}, {}
-    for label, cfg in (("paper", paper_cfg), ("shared", base)):
+    # Steady state: every learner starts updating once a batch is stored (at most 256 steps, inside episode 3);
+    # the CPU time of the episodes after that, between the trainer's per-episode callbacks, is the throughput.
+    episodes, measured = (6, 2) if args.quick else (8, 4)
+    rates, totals, bench_cfgs = {}, {}, {}
+    # the default at a quarter of its update arithmetic per transition (docs/results/learner/fast.toml: S_ep
+    # within noise of the default's on the held-out layouts)
+    fast_cfg = dataclasses.replace(base, maddpg=dataclasses.replace(base.maddpg, hidden=(128, 128), update_every=8))
+    for label, cfg in (("paper", paper_cfg), ("shared", base), ("shared-fast", fast_cfg)):
         warmup = cfg.maddpg.batch_size  # updates start as soon as a batch is in the buffer
-        bench_cfg = dataclasses.replace(cfg, maddpg=dataclasses.replace(
+        bench_cfgs[label] = bench_cfg = dataclasses.replace(cfg, maddpg=dataclasses.replace(
             cfg.maddpg, warmup_steps=warmup, eval_every=10_000, checkpoint_every=10_000, eval_episodes=1))
-        bench_cfgs[label] = bench_cfg
-        t0, c0 = time.perf_counter(), time.process_time()
+        marks: list[float] = []
+        c0 = time.process_time()
         result = train(bench_cfg, "lere_opt", motion="fm", episodes=episodes, seed=0, progress=False,
-                       eval_seeds=(10_000,))
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-        rates[label] = cpu / result.env_steps
-        print(f"End-to-end FM training, {label} learner ({episodes} episodes x {sc.episode_length} slots, lere_opt, "
-              f"updates every {cfg.maddpg.update_every} slot(s) after {warmup} steps, 1 thread): {result.env_steps} "
-              f"env steps in {wall:.1f} s wall, {cpu:.1f} s CPU = {1.0 / rates[label]:.1f} env steps per CPU second "
-              "(set-up and the final evaluation included)")
-    print(f"  shared / paper throughput: {rates['paper'] / rates['shared']:.2f} x")
-    # the same training with the episodes stepped together (maddpg.num_envs): same transitions, same updates
+                       eval_seeds=(10_000,), callback=lambda row: marks.append(time.process_time()))
+        totals[label] = (time.process_time() - c0) / result.env_steps
+        # marks[i] follows episode i + 1; the last one also follows the final evaluation
+        rates[label] = (marks[-2] - marks[-2 - measured]) / (measured * sc.episode_length)
+        print(f"End-to-end FM training, {label} learner (hidden {list(cfg.maddpg.hidden)}, an update every "
+              f"{cfg.maddpg.update_every} slot(s), batch {cfg.maddpg.batch_size}, lere_opt, 1 thread): "
+              f"{1.0 / rates[label]:.1f} env steps per CPU second over episodes {episodes - measured} to "
+              f"{episodes - 1} (updates included)")
+    print(f"  throughput against the paper learner: shared {rates['paper'] / rates['shared']:.2f} x, shared-fast "
+          f"{rates['paper'] / rates['shared-fast']:.2f} x")
+    # the same training with the episodes stepped together (maddpg.num_envs): same transitions, same updates;
+    # whole runs compared (a group's episodes end together), set-up and the final evaluation included in both
     shared_cfg = bench_cfgs["shared"]
     vec_cfg = dataclasses.replace(shared_cfg, maddpg=dataclasses.replace(shared_cfg.maddpg, num_envs=episodes))
-    t0, c0 = time.perf_counter(), time.process_time()
+    c0 = time.process_time()
     result = train(vec_cfg, "lere_opt", motion="fm", episodes=episodes, seed=0, progress=False, eval_seeds=(10_000,))
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    print(f"End-to-end FM training, shared learner, num_envs = {episodes} (the {episodes} episodes in one batched "
-          f"env): {result.env_steps} env steps in {wall:.1f} s wall, {cpu:.1f} s CPU = "
-          f"{result.env_steps / cpu:.1f} env steps per CPU second; against num_envs = 1: "
-          f"{rates['shared'] * result.env_steps / cpu:.2f} x")
+    vec_rate = (time.process_time() - c0) / result.env_steps
+    print(f"End-to-end FM training, shared learner, the {episodes} episodes in one batched env (num_envs = "
+          f"{episodes}), whole run: {1.0 / vec_rate:.1f} env steps per CPU second, against "
+          f"{1.0 / totals['shared']:.1f} one by one: {totals['shared'] / vec_rate:.2f} x")
     env_cpu = _env_step_cpu(sc, 20 if args.quick else 60)
     paper_steps = 2_000 * sc.episode_length
     print(f"  FM env step {env_cpu * 1e3:.1f} ms CPU; one core trains the paper learner's 2000-episode preset in about "
