@@ -11,7 +11,7 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 
 # The layer order of docs/design.md, lowest first; a module may import its own layer and those below.
 LAYERS: dict[str, int] = {
-    "io": 0,
+    "io": 0, "interrupts": 0,
     "config": 1, "config_base": 1, "config_scenario": 1, "presets": 1,
     # jobs imports only io and config: it hashes a job's config and imports its trainer by name in the worker,
     # so evolution and experiments (above) share one runner without it depending on them
