@@ -10,7 +10,6 @@ from lere.cli import EXIT_INTERRUPTED, main
 from lere.config import LereConfig
 from lere.interrupts import caused_by_ctrl_c
 from lere.marl import apply_preset, train
-from lere.rewards import get_reward
 
 
 def wrapped_interrupt() -> SystemError:
@@ -42,30 +41,15 @@ def test_the_chain_is_read_through_cause_and_context():
     assert not caused_by_ctrl_c(loop)
 
 
-class InterruptedInsideKernel:
-    """lere_opt whose ``after``-th evaluation raises what a Ctrl-C inside a compiled call raises."""
-
-    def __init__(self, after):
-        self.inner = get_reward("lere_opt")
-        self.name, self.source = self.inner.name, self.inner.source
-        self.calls, self.after = 0, after
-
-    def evaluate(self, record):
-        self.calls += 1
-        if self.calls == self.after:
-            raise wrapped_interrupt()
-        return self.inner.evaluate(record)
-
-
 def smoke_config():
     cfg, _ = apply_preset(LereConfig(), "smoke")
     return dataclasses.replace(cfg, maddpg=dataclasses.replace(cfg.maddpg, checkpoint_every=1))
 
 
-def test_a_wrapped_ctrl_c_marks_the_run_interrupted_and_it_resumes(tmp_path):
+def test_a_wrapped_ctrl_c_marks_the_run_interrupted_and_it_resumes(tmp_path, faulty_reward):
     out = tmp_path / "run"
     with pytest.raises(KeyboardInterrupt):   # 10 slots per episode: lands in episode 2
-        train(smoke_config(), InterruptedInsideKernel(after=15), motion="im", episodes=3, seed=0, out=out,
+        train(smoke_config(), faulty_reward(14, wrapped_interrupt), motion="im", episodes=3, seed=0, out=out,
               progress=False)
     meta = json.loads((out / "run.json").read_text())
     assert meta["status"] == "interrupted" and meta["episodes_done"] == 1 and "error" not in meta
@@ -73,14 +57,11 @@ def test_a_wrapped_ctrl_c_marks_the_run_interrupted_and_it_resumes(tmp_path):
     assert [r["episode"] for r in resumed.history] == [1, 2, 3]
 
 
-def test_a_real_failure_still_fails_the_run(tmp_path):
-    class Broken(InterruptedInsideKernel):
-        def evaluate(self, record):
-            raise SystemError("not an interrupt")
-
+def test_a_real_failure_still_fails_the_run(tmp_path, faulty_reward):
     out = tmp_path / "run"
     with pytest.raises(SystemError):
-        train(smoke_config(), Broken(after=1), motion="im", episodes=1, seed=0, out=out, progress=False)
+        train(smoke_config(), faulty_reward(0, lambda: SystemError("not an interrupt")), motion="im", episodes=1,
+              seed=0, out=out, progress=False)
     assert json.loads((out / "run.json").read_text())["status"] == "failed"
 
 

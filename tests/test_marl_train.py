@@ -31,21 +31,6 @@ class Killed(Exception):
     """Stands in for a kill: raised from inside the run."""
 
 
-class KillingReward:
-    """lere_opt that raises after ``after`` evaluations: a kill in the middle of an episode."""
-
-    def __init__(self, after):
-        self.inner = get_reward("lere_opt")
-        self.name, self.source = self.inner.name, self.inner.source
-        self.calls, self.after = 0, after
-
-    def evaluate(self, record):
-        self.calls += 1
-        if self.calls > self.after:
-            raise Killed()
-        return self.inner.evaluate(record)
-
-
 @pytest.fixture(scope="module")
 def reference_run(tmp_path_factory):
     """An uninterrupted 5-episode run with checkpoints every 2 episodes."""
@@ -139,18 +124,18 @@ def test_resume_after_kill_between_episodes_equals_uninterrupted(tmp_path, refer
     assert rows(out) == rows(reference_run.run_dir)
 
 
-def test_resume_after_kill_mid_episode_equals_uninterrupted(tmp_path, reference_run):
+def test_resume_after_kill_mid_episode_equals_uninterrupted(tmp_path, reference_run, faulty_reward):
     out = tmp_path / "run"
     with pytest.raises(Killed):   # 10 slots per episode: dies in the 4th episode
-        train(smoke_config(), KillingReward(after=35), motion="fm", episodes=5, seed=3, out=out, progress=False)
+        train(smoke_config(), faulty_reward(35, Killed), motion="fm", episodes=5, seed=3, out=out, progress=False)
     resumed = train(None, "lere_opt", motion="fm", seed=3, out=out, resume=True, progress=False)
     _same_result(resumed, reference_run)
 
 
-def test_resume_before_first_checkpoint_and_extension(tmp_path):
+def test_resume_before_first_checkpoint_and_extension(tmp_path, faulty_reward):
     out = tmp_path / "run"
     with pytest.raises(Killed):   # killed in episode 1, before any checkpoint
-        train(smoke_config(), KillingReward(after=4), motion="im", episodes=2, seed=0, out=out, progress=False)
+        train(smoke_config(), faulty_reward(4, Killed), motion="im", episodes=2, seed=0, out=out, progress=False)
     first = train(None, motion="im", seed=0, out=out, resume=True, progress=False)
     assert len(first.history) == 2
     longer = train(None, motion="im", seed=0, out=out, resume=True, episodes=4, progress=False)
