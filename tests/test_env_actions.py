@@ -148,3 +148,54 @@ def test_env_step_invariants_for_any_finite_action(a, seed):
     assert np.all(r.rho >= 0.0) and np.all(r.rho.sum(axis=1) <= 1.0)
     assert np.all(r.se >= 0.0) and np.all(np.isfinite(r.se)) and np.all(np.isfinite(obs))
     assert not done and reward.shape == (4,)
+
+
+ABS = ScenarioConfig(position_action="absolute")
+
+
+@settings(max_examples=200, deadline=None)
+@given(arrays(np.float64, (5, 3), elements=unit),
+       arrays(np.float64, (5, 3), elements=st.floats(-50.0, 1100.0, allow_nan=False)))
+def test_absolute_targets_span_q_whatever_the_position_and_invert(a, q):
+    low, high = np.array(ABS.region_low), np.array(ABS.region_high)
+    tgt = map_position(a, q, ABS)
+    np.testing.assert_allclose(tgt, low + (a + 1.0) / 2.0 * (high - low))   # independent of q
+    np.testing.assert_allclose(position_to_action(tgt, q + 123.0, ABS), a, atol=1e-12)
+
+
+def test_absolute_corners_and_centre():
+    q = np.zeros((3, 3))
+    a = np.array([[-1.0, -1.0, -1.0], [1.0, 1.0, 1.0], [0.0, 0.0, 0.0]])
+    np.testing.assert_allclose(map_position(a, q, ABS), [[0, 0, 50], [1000, 1000, 200], [500, 500, 125]])
+    # a goal one slot of displacement could never reach is one absolute command away
+    far = np.array([[990.0, 10.0, 190.0]])
+    np.testing.assert_allclose(map_position(position_to_action(far, np.zeros((1, 3)), ABS), q[:1], ABS), far)
+
+
+def test_position_action_choice_is_validated():
+    with pytest.raises(ValueError, match="position_action"):
+        ScenarioConfig(position_action="relative")
+
+
+def test_hidden_flight_state_reads_as_hovering_and_keeps_the_rest():
+    shown = UavCellFreeEnv(ScenarioConfig(episode_length=3, se_window=2, radio=RadioParams(realizations=4)), motion="fm")
+    hidden = UavCellFreeEnv(ScenarioConfig(episode_length=3, se_window=2, radio=RadioParams(realizations=4),
+                                           observe_flight_state=False), motion="fm")
+    from lere.env.observation import observation_layout
+
+    blocks = dict(observation_layout(shown.config))
+    a = np.full((4, 13), 0.7)
+    for env in (shown, hidden):
+        env.reset_arrays(seed=3)
+    for _ in range(2):
+        o_shown, *_ = shown.step_arrays(a)
+        o_hidden, *_ = hidden.step_arrays(a)
+    assert np.abs(o_shown[:, blocks["velocity"]]).max() > 0.05            # the UAVs are moving
+    assert np.all(o_hidden[:, blocks["velocity"]] == 0) and np.all(o_hidden[:, blocks["omega"]] == 0)
+    np.testing.assert_array_equal(o_hidden[:, blocks["attitude"]][:, :2], 0.0)
+    np.testing.assert_array_equal(o_hidden[:, blocks["attitude"]][:, 2], o_shown[:, blocks["attitude"]][:, 2])
+    rest = np.ones(o_shown.shape[1], dtype=bool)
+    for name in ("velocity", "attitude", "omega"):
+        rest[blocks[name]] = False
+    np.testing.assert_array_equal(o_hidden[:, rest], o_shown[:, rest])    # same physics, only the view differs
+    np.testing.assert_array_equal(hidden.uav_positions, shown.uav_positions)

@@ -3,6 +3,7 @@ symmetries of the airframe, the numpy reference, and the stated input errors."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -433,3 +434,19 @@ def test_large_batches_run():
     state = QuadState.hover(q0, P)
     final, _ = execute_fm(state, q0 + [1.0, 0.0, 0.0], P, n_steps=2)
     assert len(final) == 100_000 and np.all(np.isfinite(final.x))
+
+
+def test_without_the_speed_cap_a_long_move_flies_faster_and_the_reference_agrees():
+    rng = np.random.default_rng(2)
+    capped = dataclasses.replace(P_DIST, disturbance=False)
+    free = dataclasses.replace(capped, speed_cap=False)
+    state = QuadState.hover(np.array([[0.0, 0.0, 100.0]]), capped)
+    far = np.array([[800.0, 0.0, 100.0]])
+    end_capped, tc = execute_fm(state, far, capped, record=True)
+    end_free, tf = execute_fm(state, far, free, record=True)
+    # K_pos e_q = 0.42 * 800 m = 336 m/s: the capped UAV stays near 12 m/s (its under-damped loop overshoots the
+    # command a little), the uncapped one accelerates at its tilt limit far beyond it
+    assert np.abs(tc.velocity[:, 0, 0]).max() < 15.0 < 25.0 < np.abs(tf.velocity[:, 0, 0]).max()
+    assert end_free.position[0, 0] > end_capped.position[0, 0]
+    slow, _ = execute_fm_reference(state, far, free, rng=rng)
+    np.testing.assert_allclose(end_free.x, slow.x, rtol=0, atol=1e-8)

@@ -77,6 +77,8 @@ class FlightParams:
                                      0.0, None, length=3)
     max_speed_xy: float = param(12.0, "horizontal speed-command cap (norm) [m/s] (docs/design.md, PX4-like)",
                                 0.0, None, lo_open=True)
+    speed_cap: bool = param(True, "cap the horizontal speed command at max_speed_xy (False: no cap; max_speed_xy "
+                            "stays the speed scale of observations and rewards)")
     max_climb: float = param(3.0, "climb-rate command cap [m/s] (docs/design.md)", 0.0, None, lo_open=True)
     max_descent: float = param(2.0, "descent-rate command cap [m/s] (docs/design.md)", 0.0, None, lo_open=True)
     max_tilt_deg: float = param(35.0, "roll/pitch reference cap, per axis or on the norm (tilt_limit) [deg] "
@@ -188,7 +190,12 @@ class ScenarioConfig:
     altitude_range: tuple[float, ...] = param((50.0, 200.0), "Q altitude bounds [z_min, z_max] [m]",
                                               0.0, None, lo_open=True, length=2)
     episode_length: int = param(100, "T: slots per episode", 1, None)
-    max_displacement: tuple[float, ...] = param((50.0, 50.0, 15.0), "dq_max: displacement per slot at |a|=1 [m]",
+    position_action: str = param("displacement", "how a_q in [-1, 1]^3 names the target: 'displacement' (q_tgt = "
+                                 "clip(q_act + a_q dq_max, Q), our choice) or 'absolute' (a_q spans Q: q_tgt = Q_low + "
+                                 "(a_q + 1) / 2 (Q_high - Q_low), the paper's 'mapped to a target position in Q')",
+                                 choices=("displacement", "absolute"))
+    max_displacement: tuple[float, ...] = param((50.0, 50.0, 15.0), "dq_max: displacement per slot at |a|=1 [m] "
+                                                "(position_action = 'displacement')",
                                                 0.0, None, lo_open=True, length=3)
     min_separation: float = param(20.0, "d_min: minimum UAV separation [m]", 0.0, None)
     se_window: int = param(5, "slots at the end of an episode averaged into S_ep", 1, None)
@@ -203,6 +210,8 @@ class ScenarioConfig:
                            "training and testing; episodes vary the initial UAV states and the radio draws)",
                            choices=("episode", "fixed"))
     layout_seed: int = param(0, "seed of the one user layout when ue_layout = 'fixed'", 0, None)
+    observe_flight_state: bool = param(True, "the observation shows the flight state (velocity, roll, pitch, body "
+                                       "rates); False shows those entries as a hovering UAV's (zero), as under IM")
     per_min_displacement: float = param(1.0, "PER denominator floor for tiny commanded moves [m]",
                                         0.0, None, lo_open=True)
     flight: FlightParams = field(default_factory=FlightParams)

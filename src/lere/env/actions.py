@@ -1,7 +1,9 @@
 """The action mapping of docs/design.md "Environment": a_m in [-1, 1]^(3+K) -> (q_tgt_m, rho_m).
 
-Position part (first 3 entries): a displacement from the current realized position,
-``q_tgt = clip(q_act + a_q * dq_max, Q)``. Power part (last K entries), in the agent's UE order
+Position part (first 3 entries), by ``ScenarioConfig.position_action``: ``"displacement"`` (default), a move
+from the current realized position, ``q_tgt = clip(q_act + a_q * dq_max, Q)``; ``"absolute"``, a point of Q,
+``q_tgt = Q_low + (a_q + 1) / 2 * (Q_high - Q_low)`` (the paper's "mapped to a target position in Q": any
+target is one slot's command away). Power part (last K entries), in the agent's UE order
 (``order[m, j]`` is the UE that entry j of agent m addresses; see :func:`lere.env.observation.ue_order`):
 ``rho_mk = sigmoid(c a_mk) / max(1, sum_k sigmoid(c a_mk))`` with ``c = power_action_gain``, so
 ``sum_k rho_mk <= 1`` (Eq. (P1e)) and ``0 <= rho_mk <= 1`` (Eq. (P1f)). With a in [-1, 1] the
@@ -33,9 +35,12 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
 
 
 def map_position(a_q: np.ndarray, q_act: np.ndarray, config: ScenarioConfig) -> np.ndarray:
-    """Target positions (M,3): ``clip(q_act + a_q * dq_max, Q)``; ``a_q`` (M,3) already in [-1, 1]."""
+    """Target positions (M,3) from ``a_q`` (M,3) already in [-1, 1]: ``clip(q_act + a_q * dq_max, Q)``
+    (displacement) or ``Q_low + (a_q + 1) / 2 * (Q_high - Q_low)`` (absolute)."""
     low = np.asarray(config.region_low, dtype=np.float64)
     high = np.asarray(config.region_high, dtype=np.float64)
+    if config.position_action == "absolute":
+        return np.clip(low + 0.5 * (np.asarray(a_q, dtype=np.float64) + 1.0) * (high - low), low, high)
     return np.clip(q_act + a_q * np.asarray(config.max_displacement, dtype=np.float64), low, high)
 
 
@@ -97,8 +102,14 @@ def power_to_action(rho: np.ndarray, config: ScenarioConfig, order: np.ndarray |
 
 
 def position_to_action(q_goal: np.ndarray, q_act: np.ndarray, config: ScenarioConfig) -> np.ndarray:
-    """Position actions (M,3) in [-1, 1] steering from ``q_act`` toward ``q_goal`` (exact within one dq_max)."""
-    step = (np.asarray(q_goal, dtype=np.float64) - np.asarray(q_act, dtype=np.float64))
+    """Position actions (M,3) in [-1, 1] steering from ``q_act`` toward ``q_goal``: exact within one dq_max
+    (displacement) or for any ``q_goal`` in Q (absolute)."""
+    q_goal = np.asarray(q_goal, dtype=np.float64)
+    if config.position_action == "absolute":
+        low = np.asarray(config.region_low, dtype=np.float64)
+        high = np.asarray(config.region_high, dtype=np.float64)
+        return np.clip(2.0 * (q_goal - low) / (high - low) - 1.0, -1.0, 1.0)
+    step = q_goal - np.asarray(q_act, dtype=np.float64)
     return np.clip(step / np.asarray(config.max_displacement, dtype=np.float64), -1.0, 1.0)
 
 

@@ -25,6 +25,10 @@ block               size     content (normalisation)
                              sum_k max(s_mk, s_ik), in [0, 1] (1 = same share of the same UEs)
 ==================  =======  =================================================================
 
+With ``ScenarioConfig.observe_flight_state = False`` the ``velocity``, ``omega`` and the roll and pitch of
+``attitude`` read 0, as a hovering UAV's do after an IM slot (the yaw is kept): the flight state is hidden
+from the policy, the layout unchanged.
+
 The per-UE blocks (``last_rho``, ``ue_rel``, ``ue_gain``, ``ue_interference``, ``ue_se``) list the UEs in
 the agent's own order, :func:`ue_order`: with ``ScenarioConfig.ue_order = "gain"`` (default) the UE with
 the strongest large-scale gain beta_mk comes first. UE indices are arbitrary labels redrawn with every
@@ -128,9 +132,14 @@ def build_observations(config: ScenarioConfig, x: np.ndarray, last_rho: np.ndarr
 
     put(boundary_distances(q, low, high) / np.repeat(extent, 2))
     put((q - low) / extent)
-    put(x[:, 3:6] / config.flight.max_speed_xy)
-    put(((x[:, 6:9] + np.pi) % (2.0 * np.pi) - np.pi) / np.pi)
-    put(x[:, 9:12] / np.pi)
+    if config.observe_flight_state:
+        put(x[:, 3:6] / config.flight.max_speed_xy)
+        put(((x[:, 6:9] + np.pi) % (2.0 * np.pi) - np.pi) / np.pi)
+        put(x[:, 9:12] / np.pi)
+    else:  # what a hovering UAV shows, as after an IM slot: at rest, level, its yaw kept
+        put(np.zeros((m, 3)))
+        put(np.column_stack([np.zeros((m, 2)), ((x[:, 8] + np.pi) % (2.0 * np.pi) - np.pi) / np.pi]))
+        put(np.zeros((m, 3)))
     put(k * per_agent(last_rho))
     rel = (ue_pos[None, :, :] - q[:, None, :]) / geo_scale
     put(np.take_along_axis(rel, order[:, :, None], axis=1).reshape(m, 3 * k))

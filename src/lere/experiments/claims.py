@@ -21,6 +21,9 @@ from lere.marl.evaluation import t_interval
 __all__ = ["HOLDS", "FAILS", "OPEN", "MISSING", "RULES", "Claim", "compare", "compute_claims", "claims_table"]
 
 HOLDS, FAILS, OPEN, MISSING = "holds", "does not hold", "not resolved at this budget", "not measured"
+INSIDE, BELOW, ABOVE = "paper's value inside our interval", "our interval below the paper's", \
+    "our interval above the paper's"
+"""the magnitude readings: where the paper's figure lies against our 95 % interval of the same quantity"""
 
 RULES: tuple[str, ...] = (
     "paired: both sides were tested on the same test seeds (UE layout, initial states, radio draws), so per "
@@ -92,6 +95,15 @@ def _strata(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[np.ndarray] | No
     layouts = np.array([layout_of(t) for t in a["test_seeds"]])
     d = x - y                                                            # (training seeds, test seeds)
     return [d[:, layouts == layout] for layout in dict.fromkeys(layouts)]
+
+
+def magnitude(paper: float | None, ci: Sequence[float] | None) -> str:
+    """The size reading of a claim: the paper's figure against our interval of the same quantity."""
+    if paper is None:
+        return "no paper figure"
+    if ci is None:
+        return "no interval"
+    return BELOW if ci[1] < paper else ABOVE if ci[0] > paper else INSIDE
 
 
 def _ci(values: np.ndarray) -> tuple[float, float] | None:

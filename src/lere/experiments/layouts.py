@@ -27,8 +27,9 @@ __all__ = ["READINGS", "LAYOUT_FREE", "EPISODE_FOLDER", "layout_folder", "layout
 
 READINGS = ("fixed", "episode")
 """fixed: the paper's reading, one user layout per layout seed; episode: a new layout every episode"""
-LAYOUT_FREE = ("flight_errors",)
-"""experiments that do not depend on the user layout: they run once, in the output folder itself"""
+LAYOUT_FREE = ("flight_errors", "imfm")
+"""experiments that run once, in the output folder itself: the flight study has no users, the IM -> FM study
+trains on its own layouts"""
 EPISODE_FOLDER = "episode"
 """folder of the pass with a new layout every episode"""
 

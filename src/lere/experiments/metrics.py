@@ -13,7 +13,8 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import stats
 
-__all__ = ["s_ep", "per_ep", "delta_drop", "delta_gain", "mean_ci95", "crossed_interval"]
+__all__ = ["s_ep", "per_ep", "delta_drop", "delta_gain", "mean_ci95", "crossed_interval", "ratio_interval",
+           "LEVEL_TOLERANCE_PCT", "levelled_off"]
 
 
 def s_ep(se_mean_per_slot: Sequence[float], window: int = 5) -> float:
@@ -96,3 +97,59 @@ def crossed_interval(strata: Sequence[np.ndarray], level: float = 0.95) -> tuple
     dof = var ** 2 / sum(v ** 2 / n for v, n in parts)
     half = stats.t.ppf(0.5 + level / 2.0, dof) * math.sqrt(var)
     return mean, (mean - float(half), mean + float(half))
+
+
+def ratio_interval(numerator: Sequence[np.ndarray], denominator: Sequence[np.ndarray],
+                   level: float = 0.95) -> tuple[float, tuple[float, float] | None]:
+    """The ratio of two means measured on the same cells, and its interval by the delta method.
+
+    ``numerator[l]`` and ``denominator[l]`` are (S, T_l) arrays of one stratum (training seeds x test seeds, as in
+    :func:`crossed_interval`), cell for cell the same training and test seed. The ratio is R = A / B with A and B
+    the means over strata of each stratum's mean (strata weigh equally). To first order R - R_true is the mean of
+    the cells z = (a - R b) / B, whose mean is 0 by construction; their crossed interval (training-seed and
+    test-seed parts, Welch-Satterthwaite degrees of freedom) shifted to R is the interval. Delta_drop and
+    Delta_gain are 100 (1 - R) and 100 (R - 1) of such ratios. None when no component can be estimated.
+    """
+    if len(numerator) != len(denominator) or not numerator:
+        raise ValueError(f"numerator and denominator must hold the same number (>= 1) of strata, got "
+                         f"{len(numerator)} and {len(denominator)}")
+    a = [np.asarray(x, dtype=np.float64) for x in numerator]
+    b = [np.asarray(y, dtype=np.float64) for y in denominator]
+    for k, (x, y) in enumerate(zip(a, b)):
+        if x.shape != y.shape:
+            raise ValueError(f"stratum {k}: numerator {x.shape} and denominator {y.shape} must pair cell for cell")
+    den = float(np.mean([y.mean() for y in b]))
+    if not (math.isfinite(den) and den > 0.0):
+        raise ValueError(f"the denominator's mean must be positive and finite, got {den!r}")
+    ratio = float(np.mean([x.mean() for x in a])) / den
+    _, ci = crossed_interval([(x - ratio * y) / den for x, y in zip(a, b)], level)
+    return ratio, None if ci is None else (ratio + ci[0], ratio + ci[1])
+
+
+LEVEL_TOLERANCE_PCT = 5.0
+"""a learning curve has levelled off when the data support no rise of this much [%] over its last quarter"""
+
+
+def levelled_off(curves: Sequence[Sequence[float]], tolerance_pct: float = LEVEL_TOLERANCE_PCT) -> dict:
+    """Whether learning curves (one per training run, test S_ep at the same periodic evaluations) have levelled off.
+
+    Per run, the rise of the last quarter of the evaluations over the quarter before it, in percent of the
+    latter; over runs, its mean and 95 % Student-t interval. ``levelled`` when the interval's upper end (the
+    value itself for one run) lies below ``tolerance_pct``: a curve still rising by that much, or too noisy to
+    rule it out, has not levelled off. ``levelled`` is None for curves of fewer than two evaluations.
+    """
+    values = np.asarray(curves, dtype=np.float64)
+    if values.ndim != 2 or values.size == 0 or not np.isfinite(values).all():
+        raise ValueError(f"curves must be a non-empty (runs, evaluations) array of finite values, got shape "
+                         f"{values.shape}")
+    points = values.shape[1]
+    if points < 2:
+        return {"rise_pct": None, "ci95": None, "levelled": None, "runs": int(values.shape[0]), "points": points}
+    q = max(1, points // 4)
+    before, last = values[:, -2 * q:-q].mean(axis=1), values[:, -q:].mean(axis=1)
+    rise = 100.0 * (last - before) / np.maximum(np.abs(before), 1e-12)
+    mean, half = mean_ci95(rise)
+    upper = mean + half
+    ci = None if rise.size < 2 else [mean - half, upper]
+    return {"rise_pct": mean, "ci95": ci, "levelled": bool(upper < tolerance_pct), "runs": int(values.shape[0]),
+            "points": points}

@@ -16,7 +16,31 @@ from typing import Any
 from lere.config import PAPER_MADDPG
 from lere.presets import get_preset as lookup
 
-__all__ = ["ReproducePreset", "PRESETS", "get_preset"]
+__all__ = ["ImfmBudget", "ReproducePreset", "PRESETS", "get_preset"]
+
+
+@dataclass(frozen=True)
+class ImfmBudget:
+    """Budgets of the IM -> FM study (:mod:`lere.experiments.imfm`), one per preset."""
+
+    episodes_paper: int
+    """training episodes of the paper's learner"""
+    episodes_default: int
+    """training episodes of the default learner"""
+    episode_length: int
+    """T: slots per episode (the paper: 100)"""
+    realizations: int
+    """Monte Carlo channel realizations per slot in training"""
+    eval_realizations: int
+    """Monte Carlo channel realizations per slot in tests"""
+    eval_episodes: int
+    """test episodes (fixed test seeds) per test condition"""
+    layouts: tuple[int, ...]
+    """the fixed user layouts of part 1; the sensitivity study runs on the first"""
+    seeds: tuple[int, ...]
+    """training seeds of every variant"""
+    long_factor: int = 3
+    """the longer IM training of the sensitivity study, in multiples of the learner's episodes"""
 
 
 @dataclass(frozen=True)
@@ -62,6 +86,9 @@ class ReproducePreset:
     flight study runs once per layout, and the report pools them (docs/design.md "Reproduction")"""
     maddpg: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
     """MaddpgConfig fields this budget overrides (the paper's values stay where it overrides none)"""
+    imfm: ImfmBudget = ImfmBudget(episodes_paper=2, episodes_default=2, episode_length=6, realizations=16,
+                                  eval_realizations=16, eval_episodes=2, layouts=(0,), seeds=(0,))
+    """the IM -> FM study's budget (``lere reproduce --only imfm``; not part of a default run)"""
 
 
 # smoke and quick train the default (shared) learner (quick with a stronger anchor, below); paper trains the
@@ -75,6 +102,13 @@ _PAPER_LEARNER = MappingProxyType(dict(PAPER_MADDPG))
 _SHORT_BUDGET = MappingProxyType({"anchor_weight": 0.1})
 
 
+# The IM -> FM study at the paper's T = 100 slots, 3 layouts x 3 seeds: the paper's learner (an update every slot,
+# ~3 s per episode on one core) for 200 episodes, where its test S_ep on layout 0 has levelled off (a probe: 4.44,
+# 5.72, 5.84 after 100, 150, 200 episodes), the default learner for 300 (the fixed-layout protocol of
+# docs/results/learner); ~12 h of one core, ~6 h on 2 cores.
+_IMFM_STANDARD = ImfmBudget(episodes_paper=200, episodes_default=300, episode_length=100, realizations=200,
+                            eval_realizations=500, eval_episodes=20, layouts=(0, 1, 2), seeds=(0, 1, 2))
+
 PRESETS: dict[str, ReproducePreset] = {
     "smoke": ReproducePreset(
         name="smoke", episodes=2, episode_length=8, realizations=16, eval_realizations=32, seeds=(0,),
@@ -86,7 +120,9 @@ PRESETS: dict[str, ReproducePreset] = {
         eval_episodes=4, antennas=(4, 6, 8), scales=((3, 8), (4, 10), (6, 16)), flight_preset="quick",
         lere_iterations=3, lere_candidates=3, eureka_iterations=2, eureka_candidates=4, evolution_episodes=4,
         oracle_layouts=2, oracle_generations=4, oracle_static_generations=30, workers=2,
-        maddpg=_SHORT_BUDGET),
+        maddpg=_SHORT_BUDGET,
+        imfm=ImfmBudget(episodes_paper=30, episodes_default=30, episode_length=40, realizations=64,
+                        eval_realizations=200, eval_episodes=4, layouts=(0,), seeds=(0, 1))),
     # standard: the smallest budget whose claims table rests on the statistics the claims need (3 fixed layouts,
     # 3 training seeds per cross_eval and ablation row, 20 test episodes), sized from measured costs (one training
     # of 30 x 40 slots ~ 60 s of one core, the update dominating) to ~2 h on 2 cores; the committed run took 3 h 18 min
@@ -97,13 +133,15 @@ PRESETS: dict[str, ReproducePreset] = {
         eval_episodes=20, antennas=(4, 6, 8), scales=((3, 8), (4, 10), (6, 16)), flight_preset="quick",
         lere_iterations=2, lere_candidates=2, eureka_iterations=2, eureka_candidates=2, evolution_episodes=15,
         oracle_layouts=3, oracle_generations=6, oracle_static_generations=40, workers=2, layout_seeds=(0, 1, 2),
-        maddpg=_SHORT_BUDGET),
+        maddpg=_SHORT_BUDGET, imfm=_IMFM_STANDARD),
     "paper": ReproducePreset(
         name="paper", episodes=1500, episode_length=100, realizations=200, eval_realizations=1000,
         seeds=(0, 1, 2), eval_episodes=20, antennas=(2, 4, 6, 8, 10), scales=((3, 8), (4, 10), (5, 12), (6, 16)),
         flight_preset="paper", lere_iterations=3, lere_candidates=3, eureka_iterations=5, eureka_candidates=16,
         evolution_episodes=1500, oracle_layouts=5, oracle_generations=40, oracle_static_generations=200, workers=2,
-        layout_seeds=(0, 1, 2), maddpg=_PAPER_LEARNER),
+        layout_seeds=(0, 1, 2), maddpg=_PAPER_LEARNER,
+        imfm=ImfmBudget(episodes_paper=1500, episodes_default=1500, episode_length=100, realizations=200,
+                        eval_realizations=1000, eval_episodes=20, layouts=(0, 1, 2), seeds=(0, 1, 2))),
 }
 
 

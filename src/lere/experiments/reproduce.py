@@ -19,7 +19,7 @@ from pathlib import Path
 import tomli_w
 
 from lere.config import LereConfig, config_to_dict
-from lere.experiments import (ablation, antennas, convergence, cross_eval, efficiency, flight_study, oracle,
+from lere.experiments import (ablation, antennas, convergence, cross_eval, efficiency, flight_study, imfm, oracle,
                               trajectories, transfer)
 from lere.experiments.claims import compute_claims
 from lere.experiments.core import ExperimentOutput, ReproContext
@@ -29,7 +29,7 @@ from lere.experiments.report import environment_info, write_report
 from lere.io import atomic_write_json
 from lere.jobs import check_backend
 
-__all__ = ["EXPERIMENTS", "BEYOND", "reproduce", "discussion", "beyond_the_paper"]
+__all__ = ["EXPERIMENTS", "OPT_IN", "BEYOND", "reproduce", "discussion", "beyond_the_paper"]
 
 # key -> the function that runs it; the paper's order (Section IV, then VIII-B..E), then ours.
 EXPERIMENTS: dict[str, Callable[[ReproContext], ExperimentOutput]] = {
@@ -42,7 +42,10 @@ EXPERIMENTS: dict[str, Callable[[ReproContext], ExperimentOutput]] = {
     "efficiency": efficiency.run,
     "transfer": transfer.run,
     "oracle": oracle.run,
+    "imfm": imfm.run,
 }
+OPT_IN = ("imfm",)
+"""experiments a run without ``only`` leaves out: the IM -> FM study trains its own 70-odd policies"""
 BEYOND = "cross_eval_episode"
 """key of the report's "beyond the paper" section: Table cross_eval with a new user layout every episode"""
 
@@ -116,6 +119,8 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str,
 def _preset_dict(budget) -> dict:
     """The preset as TOML-friendly data (tuples of pairs become lists of lists)."""
     def plain(val):
+        if dataclasses.is_dataclass(val):
+            return {k: plain(v) for k, v in dataclasses.asdict(val).items()}
         if isinstance(val, tuple):
             return [list(v) if isinstance(v, tuple) else v for v in val]
         return dict(val) if isinstance(val, Mapping) else val
@@ -177,7 +182,7 @@ def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: 
     if not layouts or len(set(layouts)) != len(layouts) or any(
             isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in layouts):
         raise ValueError(f"layout_seeds must be distinct non-negative integers, got {list(layouts)}")
-    selected = list(EXPERIMENTS) if not only else list(only)
+    selected = [k for k in EXPERIMENTS if k not in OPT_IN] if not only else list(only)
     unknown = [k for k in selected if k not in EXPERIMENTS]
     if unknown:
         raise ValueError(f"only: unknown experiment(s) {unknown}; valid: {list(EXPERIMENTS)}")

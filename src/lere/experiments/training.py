@@ -1,6 +1,7 @@
 """The trainer of the reproduction's jobs: MADDPG under one reward and motion model, then tests on fixed
-test seeds under each of the job's ``eval_motions``. Runs inside a worker of :mod:`lere.jobs`; a job
-killed half-way resumes from its training checkpoint."""
+test seeds under each test condition of the job's ``eval_motions`` (``"im"``, ``"fm"`` or a condition of
+:mod:`lere.experiments.conditions`). Runs inside a worker of :mod:`lere.jobs`; a job killed half-way resumes
+from its training checkpoint."""
 
 from __future__ import annotations
 
@@ -18,8 +19,12 @@ REPRO_TRAINER = "lere.experiments.training:train_and_test"
 
 
 def train_and_test(job: TrainJob) -> dict[str, Any]:
-    """Train, test under every motion of ``job.eval_motions``, keep the first FM test episode's trajectory."""
+    """Train, test under every condition of ``job.eval_motions`` (per-slot diagnostics of each FM condition
+    beside its S_ep and PER_ep), keep the first FM test episode's trajectory."""
+    from lere.experiments.conditions import check_conditions, slot_diagnostics, test_scenario
     from lere.marl import evaluate, train
+
+    check_conditions(job.eval_motions)
 
     out = Path(job.out)
     train_dir = out / "train"
@@ -29,14 +34,20 @@ def train_and_test(job: TrainJob) -> dict[str, Any]:
     history = [{k: v for k, v in row.items() if isinstance(v, (int, float))} for row in result.history]
     policy = result.agent.policy()
     tests: dict[str, Any] = {}
-    for motion in job.eval_motions:
-        keep = motion == "fm"  # the first FM test episode feeds the trajectory figures
-        ev = evaluate(policy, job.config.scenario, motion=motion, episodes=job.eval_episodes, seed=job.eval_seed,
+    for condition in job.eval_motions:
+        motion, scenario = test_scenario(job.config.scenario, condition)
+        keep = motion == "fm"
+        ev = evaluate(policy, scenario, motion=motion, episodes=job.eval_episodes, seed=job.eval_seed,
                       keep_records=keep)
-        tests[motion] = {"S_ep": [float(x) for x in ev.S_ep], "PER_ep": [float(x) for x in ev.PER_ep]}
+        tests[condition] = {"S_ep": [float(x) for x in ev.S_ep], "PER_ep": [float(x) for x in ev.PER_ep]}
         if keep:
+            tests[condition]["slots"] = slot_diagnostics(ev.records)
+        if condition == "fm":  # the first FM test episode feeds the trajectory figures
             episode = ev.records[0]
             arrays = {name: episode.arrays[name] for name in ("q_tgt", "q_act", "q_start", "se_mean")}
             arrays["ue_pos"] = episode.arrays["ue_pos"][0]
             atomic_write(out / "trajectory_fm.npz", lambda fh: np.savez_compressed(fh, **arrays))
-    return {"motion": job.motion, "seed": job.seed, "episodes": job.episodes, "history": history, "tests": tests}
+    # the learning curve on the periodic evaluations' seeds (never the tests' seeds: ReproContext keeps them apart)
+    curve = [{k: row[k] for k in ("episode", "S_ep_mean", "PER_ep_mean")} for row in result.evaluations]
+    return {"motion": job.motion, "seed": job.seed, "episodes": job.episodes, "history": history,
+            "evaluations": curve, "tests": tests}

@@ -36,7 +36,7 @@ def pack_params(p: FlightParams) -> np.ndarray:
         p.mass, p.gravity, p.arm_length, *p.inertia, p.rotor_inertia, p.thrust_coeff, p.torque_coeff,
         p.throttle_gain, p.speed_bias, p.motor_time_constant,
         *p.k_pos, *p.k_vel_xy, p.k_vel_z, *p.k_le, *p.k_lar,
-        p.max_speed_xy, p.max_climb, p.max_descent, math.radians(p.max_tilt_deg), p.hover_throttle,
+        p.max_speed_xy if p.speed_cap else math.inf, p.max_climb, p.max_descent, math.radians(p.max_tilt_deg), p.hover_throttle,
         # Without rate_limit the limits are +inf, which the clip leaves exact (no branch in the loop).
         *(np.radians(p.max_body_rate_deg) if p.rate_limit else (math.inf,) * 3),
         1.0 if p.tilt_limit == "norm" else 0.0,

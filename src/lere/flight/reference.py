@@ -34,7 +34,8 @@ def controller(x: np.ndarray, q_tgt: np.ndarray, psi_tgt: np.ndarray, p: FlightP
     v_cmd = np.asarray(p.k_pos) * e_q
     # Speed caps (docs/design.md, PX4-like): horizontal norm, then climb / descent separately.
     norm_xy = np.hypot(v_cmd[:, 0], v_cmd[:, 1])
-    scale = np.where(norm_xy > p.max_speed_xy, p.max_speed_xy / np.maximum(norm_xy, 1e-300), 1.0)
+    cap = p.max_speed_xy if p.speed_cap else math.inf
+    scale = np.where(norm_xy > cap, cap / np.maximum(norm_xy, 1e-300), 1.0)
     v_cmd[:, 0:2] *= scale[:, None]
     v_cmd[:, 2] = np.clip(v_cmd[:, 2], -p.max_descent, p.max_climb)
     e_v = v_cmd - x[:, 3:6]

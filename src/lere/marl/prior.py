@@ -94,6 +94,8 @@ class ObservationPrior:
         self._altitude_memo: OrderedDict[bytes, float] = OrderedDict()
         self.geo_scale = torch.tensor([scenario.area_size[0], scenario.area_size[1], z_hi], dtype=torch.float32)
         self.dq_max = torch.tensor(scenario.max_displacement, dtype=torch.float32)
+        self.absolute = scenario.position_action == "absolute"
+        self.extent = torch.tensor(np.subtract(scenario.region_high, scenario.region_low), dtype=torch.float32)
         self.power_gain = float(scenario.power_action_gain)
         self.action_dim = 3 + self.n_ues
 
@@ -211,9 +213,13 @@ class ObservationPrior:
             altitude = torch.full_like(centroid[..., :1], self.z_target)
         else:
             mine, centroid, altitude = self._kmeans_target(obs, joint)
-        z = self.z_low + obs[..., self.blocks["position"]][..., 2:3] * self.z_extent
+        position = obs[..., self.blocks["position"]]                    # (q_m - Q_low) / extent of Q
+        z = self.z_low + position[..., 2:3] * self.z_extent
         move = torch.cat([centroid, altitude.to(z) - z], dim=-1)
-        step = torch.clamp(move / self.dq_max, -1.0, 1.0)
+        if self.absolute:  # the goal itself, as lere.env.actions.position_to_action writes it
+            step = torch.clamp(2.0 * (position + move / self.extent) - 1.0, -1.0, 1.0)
+        else:
+            step = torch.clamp(move / self.dq_max, -1.0, 1.0)
         assignment = torch.cat([mine, mine.mean(dim=-1, keepdim=True)], dim=-1)
         return assignment, torch.cat([step, self._ppa_action(obs)], dim=-1)
 
