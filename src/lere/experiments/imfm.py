@@ -16,8 +16,8 @@ both with the paper's reward R_opt, one user layout per layout seed kept for tra
    execution horizon N_f, the speed cap, the initial speeds, the controller profile) re-test the trained
    policies; training choices (the action form: larger displacement bounds or an absolute target in Q; 3x the IM
    training; the flight state hidden from the observation) train anew under IM, and under FM too wherever
-   Delta_drop reaches :data:`FM_TRAINING_THRESHOLD_PCT` (Delta_gain needs it). The default learner with the
-   absolute action form is a second reading of the action form.
+   Delta_drop reaches :data:`FM_TRAINING_THRESHOLD_PCT` (Delta_gain needs it), the absolute action form (the
+   paper's reading) always. The default learner with the absolute action form is a second reading of it.
 
 Delta_drop and Delta_gain are ratios of mean S_ep; their 95 % intervals come from the delta method on
 (training seed x test seed) cells per layout (:func:`lere.experiments.metrics.ratio_interval`) and are read
@@ -251,11 +251,19 @@ def run(ctx: ReproContext) -> ExperimentOutput:
     choices = {t[:3]: t for t in TRAINING_CHOICES}
     im_jobs = {key: [_job(ctx, budget, learner, first, s, "im", changes, factor) for s in seeds]
                for key, (_, _, learner, changes, factor) in choices.items()}
-    # the first layout's paper jobs first (every comparison needs them), then the training choices (the action
-    # form is the suspect), then the rest
+
+    def fm_jobs_of(key: tuple[str, str, str]) -> list[TrainJob]:
+        _, _, learner, changes, _ = choices[key]
+        return [_job(ctx, budget, learner, first, s, "fm", changes) for s in seeds]
+
+    absolute = {key: fm_jobs_of(key) for key, t in choices.items() if t[3].get("position_action") == "absolute"}
+    # the first layout's paper jobs first (every comparison needs them), then the action forms (the suspect), the
+    # other training choices, the other layouts, and the longer IM training last
     order = [main[("paper", m, first, s)] for s in seeds for m in ("im", "fm")]
-    order += [j for jobs in im_jobs.values() for j in jobs]
+    order += [j for key in absolute for j in im_jobs[key] + absolute[key]]
+    order += [j for key, jobs in im_jobs.items() if key not in absolute and choices[key][4] == 1 for j in jobs]
     order += [j for j in main.values() if j not in order]
+    order += [j for key, jobs in im_jobs.items() if choices[key][4] > 1 for j in jobs]
     results = ctx.run_jobs(order)
     res = {k: results[j.key] for k, j in main.items()}
 
@@ -270,13 +278,14 @@ def run(ctx: ReproContext) -> ExperimentOutput:
     for choice, value, condition in TEST_CHOICES:
         sensitivity.append(_sensitivity_row(choice, value, "paper", _delta_drop(base_im, [first], seeds, condition),
                                             _delta_gain(base_fm, base_im, [first], seeds, condition)))
-    # Part 3, training choices: FM-trained too (for Delta_gain) where Delta_drop reaches the threshold
+    # Part 3, training choices: FM-trained too (for Delta_gain) where Delta_drop reaches the threshold, and the
+    # absolute action form (the paper's reading) always
     im_res = {key: [results[j.key] for j in jobs] for key, jobs in im_jobs.items()}
     drops = {key: _delta_drop(r, [first], seeds) for key, r in im_res.items()}
-    fm_jobs = {key: [_job(ctx, budget, learner, first, s, "fm", changes) for s in seeds]
-               for key, (_, _, learner, changes, factor) in choices.items()
-               if factor == 1 and drops[key]["mean"] >= FM_TRAINING_THRESHOLD_PCT}
-    fm_results = ctx.run_jobs([j for jobs in fm_jobs.values() for j in jobs]) if fm_jobs else {}
+    fm_jobs = {**absolute, **{key: fm_jobs_of(key) for key in choices if key not in absolute and choices[key][4] == 1
+                              and drops[key]["mean"] >= FM_TRAINING_THRESHOLD_PCT}}
+    fm_results = {**results, **ctx.run_jobs([j for key, jobs in fm_jobs.items() if key not in absolute
+                                             for j in jobs])}
     for key, (_, _, _, _, factor) in choices.items():
         gain = None
         if key in fm_jobs:
@@ -296,7 +305,8 @@ def run(ctx: ReproContext) -> ExperimentOutput:
                      f"{budget.episodes_default}, T = {budget.episode_length} slots, {len(layouts)} layout(s) x "
                      f"{len(seeds)} training seeds, {budget.eval_episodes} test episodes per condition at "
                      f"{budget.eval_realizations} realizations; reward: the paper's R_opt (lere_opt). Training "
-                     f"choices are FM-trained too where Delta_drop reaches {FM_TRAINING_THRESHOLD_PCT:.0f} %.")
+                     f"choices are FM-trained too where Delta_drop reaches {FM_TRAINING_THRESHOLD_PCT:.0f} % (the absolute action "
+                     "form always).")
     return out
 
 
