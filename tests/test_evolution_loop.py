@@ -415,6 +415,11 @@ def test_near_equal_candidates_are_reported_as_tied(tmp_path):
                                       "executable": 0, "generated": 0, "rlac_pass_rate": None, "rlac_passed": 0,
                                       "rlac_checked": 0, "trained": 2, "wall_s": 1.0})
     assert "tied with b: evaluation S_ep within 0.001 bit/s/Hz" in render_report(res)
+    # tied because neither training made an update: the report says nothing was learned, not that tests can't tell
+    best["best"]["updates"] = {"a": 0, "b": 1}
+    text = render_report(res)
+    assert "made 1 gradient update(s) at most, so nothing was learned at this budget" in text
+    assert "cannot tell apart" not in text
 
 
 def test_round_best_lists_the_candidates_it_is_tied_with(lere_run):

@@ -1,15 +1,18 @@
 """Metric definitions of Section VIII against hand-computed values, and the report plumbing."""
 
 import math
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from lere.experiments import paper_values
 from lere.experiments.core import ExperimentOutput, Table
-from lere.experiments.metrics import crossed_interval, delta_drop, delta_gain, mean_ci95, per_ep, s_ep
+from lere.experiments.metrics import (crossed_interval, delta_drop, delta_drop_interval, delta_gain,
+                                     delta_gain_interval, levelled_off, mean_ci95, per_ep, ratio_interval, s_ep)
 from lere.experiments.presets import PRESETS, get_preset
-from lere.experiments.report import format_cell, write_report
+from lere.experiments.report import column_decimals, format_cell, write_report
 from lere.marl.evaluation import t_interval
 
 
@@ -93,9 +96,17 @@ def test_report_renders_tables_figures_and_round_trips(tmp_path):
     assert table.finite_cells() and not Table("t", "c", ["a"], [[math.nan]]).finite_cells()
 
 
-def test_format_cell():
+def test_format_cell_and_one_format_per_column():
     assert format_cell(3) == "3" and format_cell(2.0) == "2.00" and format_cell(184617.0) == "184617"
-    assert format_cell(0.004) == "0.004" and format_cell(None) == "--" and format_cell("a") == "a"
+    assert format_cell(0.004, 3) == "0.004" and format_cell(None) == "--" and format_cell("a") == "a"
+    # a column holding 0.29 and 0.00334 shows both with the decimals the smaller needs (2 significant digits)
+    assert column_decimals([0.29, 0.00334, "--", 5]) == 4 and column_decimals([0.29, 1.5]) == 2
+    assert column_decimals([0.05, 0.0]) == 3 and column_decimals([1e-9]) == 4
+    table = Table(name="t", caption="c", columns=["PER"], rows=[[0.29], [0.00334]])
+    md, _ = write_report(Path(tempfile.mkdtemp()), [ExperimentOutput(key="k", title="T", tables=[table])],
+                         {"title": "T", "label": "L", "preset": "smoke", "seed": 0, "designer": "offline",
+                          "started": "now", "total_wall_time_s": 0.0, "environment": {}, "config_toml": ""}, [])
+    assert "| 0.2900 |" in md.read_text() and "| 0.0033 |" in md.read_text()
 
 
 def _coverage(interval, sigma_seed, sigma_test, reps=1500, seeds=3, tests=20, strata=3, seed=0):
@@ -136,3 +147,59 @@ def test_crossed_interval_edge_cases_and_bad_input():
         crossed_interval([])
     with pytest.raises(ValueError, match="level"):
         crossed_interval([np.ones((2, 2))], level=1.0)
+
+
+def _ratio_coverage(sigma_seed, sigma_test, reps=1500, seeds=3, tests=20, strata=3, seed=1):
+    """Share of delta-method intervals covering the true ratio 0.8 of b-scaled cells with seed and test effects."""
+    rng = np.random.default_rng(seed)
+    hits = 0
+    for _ in range(reps):
+        num, den = [], []
+        for _ in range(strata):
+            base = 5.0 + rng.normal(0, sigma_test, (1, tests))               # shared by both sides of a cell
+            b = base + rng.normal(0, sigma_seed, (seeds, 1)) + rng.normal(0, 0.2, (seeds, tests))
+            a = 0.8 * base + rng.normal(0, sigma_seed, (seeds, 1)) + rng.normal(0, 0.2, (seeds, tests))
+            num.append(a)
+            den.append(b)
+        _, (lo, hi) = ratio_interval(num, den)
+        hits += lo <= 0.8 <= hi
+    return hits / reps
+
+
+@pytest.mark.parametrize("sigma_seed, sigma_test", [(0.5, 0.1), (0.1, 0.5), (0.3, 0.3)])
+def test_ratio_interval_covers_the_true_ratio_whichever_seeds_vary(sigma_seed, sigma_test):
+    assert 0.93 <= _ratio_coverage(sigma_seed, sigma_test) <= 0.995
+
+
+def test_ratio_interval_is_the_ratio_of_stratum_means_and_the_deltas_follow():
+    num = [np.array([[4.0, 5.0], [5.0, 6.0]]), np.array([[2.0, 2.0, 2.0]])]
+    den = [np.array([[5.0, 5.0], [5.0, 5.0]]), np.array([[4.0, 4.0, 4.0]])]
+    ratio, ci = ratio_interval(num, den)
+    assert ratio == pytest.approx(((5.0 + 2.0) / 2) / ((5.0 + 4.0) / 2)) and ci[0] < ratio < ci[1]
+    drop, drop_ci = delta_drop_interval(den, num)     # S_IM = den, S_FM = num: 100 (1 - ratio)
+    assert drop == pytest.approx(100 * (1 - ratio)) and drop_ci == pytest.approx((100 * (1 - ci[1]), 100 * (1 - ci[0])))
+    gain, gain_ci = delta_gain_interval(num, den)
+    assert gain == pytest.approx(100 * (ratio - 1)) and gain_ci == pytest.approx((100 * (ci[0] - 1), 100 * (ci[1] - 1)))
+    exact, exact_ci = ratio_interval([np.full((2, 3), 3.0)], [np.full((2, 3), 6.0)])
+    assert exact == 0.5 and exact_ci == (0.5, 0.5)
+    with pytest.raises(ValueError, match="cell for cell"):
+        ratio_interval([np.ones((2, 2))], [np.ones((2, 3))])
+    with pytest.raises(ValueError, match="denominator"):
+        ratio_interval([np.ones((2, 2))], [np.zeros((2, 2))])
+    with pytest.raises(ValueError, match="same number"):
+        ratio_interval([np.ones((2, 2))], [])
+
+
+def test_levelled_off_reads_the_last_quarter_against_the_one_before():
+    flat = [[3.0, 4.0, 5.0, 5.1, 5.0, 5.05, 5.0, 5.02]] * 3
+    assert levelled_off(flat)["levelled"] is True
+    rising = [[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0], [1.0, 2.1, 3.0, 4.2, 5.0, 6.1, 7.0, 8.1]]
+    out = levelled_off(rising)
+    # quarters of 8 points: the last two against the two before, per run, then averaged over runs
+    expected = np.mean([100 * (7.5 - 5.5) / 5.5, 100 * (7.55 - 5.55) / 5.55])
+    assert out["levelled"] is False and out["rise_pct"] == pytest.approx(expected)
+    noisy = [[5.0, 5.0, 5.0, 5.0, 4.0, 4.0, 4.0, 6.0], [5.0, 5.0, 5.0, 5.0, 6.0, 6.0, 6.0, 4.0]]
+    assert levelled_off(noisy)["levelled"] is False      # too noisy to rule out a rise: not shown to level off
+    assert levelled_off([[5.0]])["levelled"] is None and levelled_off([[4.0, 5.0, 5.0]])["levelled"] is None
+    with pytest.raises(ValueError, match="curves"):
+        levelled_off([[1.0, float("nan")]])

@@ -56,7 +56,16 @@ def test_pool_refuses_outputs_of_different_shape():
         pool({})
 
 
-def test_reproduce_runs_each_layout_pools_them_and_adds_the_episode_reading(tmp_path):
+@pytest.fixture
+def without_evolution(monkeypatch):
+    """Table cross_eval without our loops' rows: these tests are about the layouts, not the evolution runs
+    (tests/test_reproduce_smoke.py runs those)."""
+    from lere.experiments import cross_eval
+
+    monkeypatch.setattr(cross_eval, "evolved_rewards", lambda ctx, variants: {})
+
+
+def test_reproduce_runs_each_layout_pools_them_and_adds_the_episode_reading(tmp_path, without_evolution):
     out = tmp_path / "r"
     outputs = reproduce(preset="smoke", out=out, only=["cross_eval"], layout_seeds=[3, 5], progress=False)
     per_layout = {s: ExperimentOutput.load(out / f"layout_{s}" / "experiments" / "cross_eval.json") for s in (3, 5)}
@@ -94,7 +103,7 @@ def test_reproduce_runs_each_layout_pools_them_and_adds_the_episode_reading(tmp_
         reproduce(preset="smoke", out=tmp_path / "bad", ue_layout="sometimes", progress=False)
 
 
-def test_cli_episode_reading_runs_that_reading_alone(tmp_path):
+def test_cli_episode_reading_runs_that_reading_alone(tmp_path, without_evolution):
     from lere.cli import main
 
     out = tmp_path / "e"

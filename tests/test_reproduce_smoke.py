@@ -8,6 +8,7 @@ import pytest
 from lere.cli import main
 from lere.experiments import EXPERIMENTS
 from lere.experiments.core import ExperimentOutput
+from lere.experiments.reproduce import OPT_IN
 
 
 @pytest.fixture(scope="module")
@@ -18,7 +19,8 @@ def smoke_run(tmp_path_factory):
 
 
 def test_every_experiment_has_tables_figures_and_finite_cells(smoke_run):
-    for key in EXPERIMENTS:
+    assert not (smoke_run / "experiments" / "imfm.json").exists()   # opt-in: only with --only imfm
+    for key in (k for k in EXPERIMENTS if k not in OPT_IN):
         exp = ExperimentOutput.load(smoke_run / "experiments" / f"{key}.json")
         assert exp.tables, key
         for table in exp.tables:
@@ -28,7 +30,7 @@ def test_every_experiment_has_tables_figures_and_finite_cells(smoke_run):
         for _, rel in exp.figures:
             assert (smoke_run / rel).stat().st_size > 1000, rel
     expected_figures = {"train_se.png", "train_per.png", "test_matched.png", "test_mismatched.png",
-                        "traj_lere_fm.png", "traj_lere_im.png", "reward_transfer.png"}
+                        "traj_lere_paper_fm.png", "traj_lere_paper_im.png", "reward_transfer.png"}
     assert expected_figures <= {p.name for p in (smoke_run / "layout_0" / "figures").glob("*.png")}
 
 
@@ -54,26 +56,49 @@ def test_rerun_resumes_from_finished_experiments(smoke_run):
 
 
 def test_claims_table_opens_the_report_and_matches_the_stored_samples(smoke_run):
-    from lere.experiments.claims import FAILS, HOLDS, MISSING, OPEN
+    from lere.experiments.claims import FAILS, HOLDS, MISSING, NOT_CONVERGED, OPEN
 
     md = (smoke_run / "report.md").read_text()
     assert md.index("## Claims of the paper") < md.index("## Discussion")
     summary = json.loads((smoke_run / "summary.json").read_text())
     claims = {c["claim"]: c for c in summary["claims"]}
-    assert len(claims) == 18 and {c["verdict"] for c in claims.values()} <= {HOLDS, FAILS, OPEN, MISSING}
+    assert len(claims) == len(summary["claims"]) == 34
+    assert {c["verdict"] for c in claims.values()} <= {HOLDS, FAILS, OPEN, MISSING, NOT_CONVERGED}
     for claim in claims.values():
-        assert f"| {claim['claim']} | {claim['paper']} | {claim['ours']} | {claim['rule']} | {claim['verdict']} |" in md
+        assert (f"| {claim['claim']} | {claim['paper']} | {claim['ours']} | {claim['budgets']} | {claim['rule']} | "
+                f"{claim['converged']} | {claim['verdict']} | {claim['magnitude']} |") in md
+        # no row compares policies trained on unequal budgets, and every compared row has a magnitude reading
+        assert claim["equal_budgets"] is not False, claim["claim"]
+        if claim["verdict"] != MISSING:
+            assert claim["magnitude"] not in ("", "--"), claim["claim"]
     # the offline designer queries no LLM: the efficiency rows say so instead of a verdict
     assert claims["LERE needs fewer LLM queries than EUREKA"]["verdict"] == MISSING
-    # the stored per-seed samples are the numbers of the cross_eval table
+    # the stored per-seed samples are the numbers of the cross_eval table, for the paper's rewards and our loops'
     cross = ExperimentOutput.load(smoke_run / "experiments" / "cross_eval.json")
     rows = {row[0]: row for row in cross.tables[0].rows}
+    assert {"LERE-ours-FM", "EUREKA-ours-IM", "LERE-paper-FM", "Human-IM"} <= set(rows)
     s_fm = cross.tables[0].columns.index("S_FM")
     for policy, row in rows.items():
         values = [x for seed in cross.samples[f"{policy}:fm"]["S_ep"] for x in seed]
         assert sum(values) / len(values) == pytest.approx(row[s_fm], rel=1e-12)
-    lere = claims["LERE-FM > EUREKA-FM (FM tests)"]
-    assert lere["diff"] == pytest.approx(rows["LERE-FM"][s_fm] - rows["EUREKA-FM"][s_fm], abs=1e-12)
+    lere = claims["LERE-FM > EUREKA-FM (FM tests) [the paper's rewards]"]
+    assert lere["diff"] == pytest.approx(rows["LERE-paper-FM"][s_fm] - rows["EUREKA-paper-FM"][s_fm], abs=1e-12)
+    ours = claims["LERE-FM > EUREKA-FM (FM tests) [our loops' rewards]"]
+    assert ours["diff"] == pytest.approx(rows["LERE-ours-FM"][s_fm] - rows["EUREKA-ours-FM"][s_fm], abs=1e-12)
+
+
+def test_discussion_counts_come_from_the_tables(smoke_run):
+    from lere.experiments.claims import flight_trend_counts
+
+    md = (smoke_run / "report.md").read_text()
+    flight = ExperimentOutput.load(smoke_run / "experiments" / "flight_errors.json")
+    trends = next(t for t in flight.tables if t.name == "flight_trends")
+    summary_row = next(row for row in trends.rows if row[0].startswith("trends shown (of the rows above)"))
+    counts = flight_trend_counts(trends)
+    assert [str(n) for n, _ in counts.values()] == summary_row[2:]           # the table's own count row
+    sentence = ", ".join(f"{n} of {total} with the {col.removeprefix('ours-')} profile"
+                         for col, (n, total) in counts.items())
+    assert f"our model shows {sentence}" in md
 
 
 def test_reproduce_with_an_llm_designer_counts_its_requests(tmp_path, monkeypatch):
@@ -96,8 +121,8 @@ def test_reproduce_with_an_llm_designer_counts_its_requests(tmp_path, monkeypatc
     assert rows["LERE"]["tokens"] + rows["EUREKA"]["tokens"] == per_request * len(server.requests)
     claim = {c["claim"]: c for c in json.loads((out / "summary.json").read_text())["claims"]}
     queries = claim["LERE needs fewer LLM queries than EUREKA"]
-    assert queries["rule"] == "count" and queries["ours"] == f"{rows['LERE']['LLM queries']} vs " \
-                                                             f"{rows['EUREKA']['LLM queries']}"
+    assert queries["rule"] == "count" and queries["ours"].startswith(f"{rows['LERE']['LLM queries']} vs "
+                                                                     f"{rows['EUREKA']['LLM queries']}")
     assert "designer: openai" in (out / "report.md").read_text()
 
 
@@ -121,13 +146,15 @@ def test_ablation_structure_rows_train_every_seed_of_the_preset(tmp_path, monkey
     assert main(["reproduce", "--preset", "smoke", "--only", "ablation", "--out", str(out), "--no-progress"]) == 0
     ablation = ExperimentOutput.load(out / "layout_0" / "experiments" / "ablation.json")
     table = next(t for t in ablation.tables if t.name == "ablation")
-    rows = {row[0]: row for row in table.rows}
-    for variant, label in (("Full LERE", "LERE-FM"), ("Only Global", "OnlyGlobal-FM"), ("Only Local", "OnlyLocal-FM")):
-        sample = ablation.samples[f"{variant}:fm"]
-        assert len(sample["S_ep"]) == 2, variant
+    rows = {(row[0], "LERE-paper" if row[1] == "the paper's R_opt" else row[0]): row for row in table.rows}
+    for variant, family, label in (("Full LERE", "LERE-paper", "LERE-paper-FM"),
+                                   ("Only Global", "Only Global", "OnlyGlobal-FM"),
+                                   ("Only Local", "Only Local", "OnlyLocal-FM")):
+        sample = ablation.samples[f"{family}-FM:fm"]
+        assert len(sample["S_ep"]) == 2 and sample["budget"]["training_seeds"] == [0, 1], variant
         results = [json.loads(p.read_text()) for p in (out / "layout_0" / "runs").glob("*/result.json")]
         by_seed = {r["seed"]: r["tests"]["fm"]["S_ep"] for r in results if r["name"].startswith(f"{label}-N6-s")}
         stored = [by_seed[0], by_seed[1]]
         assert stored == sample["S_ep"], variant
         values = [x for seed in stored for x in seed]
-        assert rows[variant][1] == pytest.approx(sum(values) / len(values), rel=1e-12), variant
+        assert rows[(variant, family)][2] == pytest.approx(sum(values) / len(values), rel=1e-12), variant

@@ -147,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{result.method.upper()} evolution ({a['designer']}): {result.status}")
     for b in result.per_round_best:
         if b is not None:
-            tie = f"  ({tied_text(b['tied_with'])})" if b["tied_with"] else ""
+            tie = f"  ({tied_text(b['tied_with'], b.get('updates'))})" if b["tied_with"] else ""
             print(f"  round {b['round']}: {b['name']}  S_ep {b['S_ep']:.4g} bit/s/Hz  PER_ep {b['PER_ep']:.4g}{tie}")
     print(f"  queries {a['llm_queries']}, tokens {a['total_tokens']}, executability "
           f"{_pct(a['executability_rate'])}, RLAC pass "

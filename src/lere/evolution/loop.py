@@ -282,6 +282,9 @@ class _Run:
                            "policy_dir": str(best.folder / "job" / o.get("policy_dir", "train")),
                            "tied_with": [c.name for c in ok if c is not best
                                          and abs(c.outcome["S_ep"] - o["S_ep"]) < TIE_S_EP]}
+            # how many gradient updates the tied trainings made: none to speak of means nothing was learned
+            best_record["updates"] = {c.name: c.outcome.get("updates") for c in ok
+                                      if c is best or c.name in best_record["tied_with"]}
         if fb["logic"]:
             texts["logic"] = "\n".join(d["text"] for d in fb["logic"])
         b = best_record or {}

@@ -51,7 +51,8 @@ class EvolutionResult:
         for r in self.rounds:
             b = r.get("best")
             out.append(None if b is None else {"round": r["round"], "name": b["name"], "S_ep": b["S_ep"],
-                                               "PER_ep": b["PER_ep"], "tied_with": b.get("tied_with", [])})
+                                               "PER_ep": b["PER_ep"], "tied_with": b.get("tied_with", []),
+                                               "updates": b.get("updates", {})})
         return out
 
     def to_json(self) -> dict[str, Any]:

@@ -60,15 +60,26 @@ def plot_rounds(result: EvolutionResult, path: Path) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-def best_ties(result: EvolutionResult) -> list[str]:
-    """The candidates of R_opt's round that its evaluation S_ep cannot be told from."""
+UNLEARNED_UPDATES = 1
+"""a training that made at most this many gradient updates learned nothing: its policy is its initial one"""
+
+
+def best_ties(result: EvolutionResult) -> tuple[list[str], dict[str, int | None]]:
+    """The candidates of R_opt's round that its evaluation S_ep cannot be told from, and the gradient updates each
+    tied training made (R_opt's included)."""
     m = result.best_metrics
-    return next((b["tied_with"] for b in result.per_round_best
-                 if b is not None and b["round"] == m.get("round") and b["name"] == result.best_name), [])
+    best = next((b for b in result.per_round_best
+                 if b is not None and b["round"] == m.get("round") and b["name"] == result.best_name), None)
+    return ([], {}) if best is None else (best["tied_with"], best.get("updates", {}))
 
 
-def tied_text(names: list[str]) -> str:
-    """Says that R_i* was picked among candidates the evaluation cannot tell apart."""
+def tied_text(names: list[str], updates: dict[str, int | None] | None = None) -> str:
+    """Says why R_i* was picked among candidates the evaluation cannot tell apart: nothing was learned (their
+    trainings made no updates to speak of), or the test episodes cannot separate them."""
+    counts = [u for u in (updates or {}).values() if u is not None]
+    if counts and max(counts) <= UNLEARNED_UPDATES:
+        return (f"tied with {', '.join(names)}: their trainings made {max(counts)} gradient update(s) at most, so "
+                "nothing was learned at this budget and every policy is its initial one; R_opt is merely the first")
     return (f"tied with {', '.join(names)}: evaluation S_ep within {TIE_S_EP:g} bit/s/Hz, which the test episodes "
             "cannot tell apart; R_opt is merely the higher of them")
 
@@ -98,9 +109,9 @@ def render_report(result: EvolutionResult) -> str:
         m = result.best_metrics
         lines += [f"## R_opt = {result.best_name} (round {m['round']}; S_ep {m['S_ep']:.4g}, PER_ep {m['PER_ep']:.4g})",
                   ""]
-        tied = best_ties(result)
+        tied, updates = best_ties(result)
         if tied:
-            lines += [tied_text(tied), ""]
+            lines += [tied_text(tied, updates), ""]
         lines += [f"policy: `{result.best_policy_dir}`", "", "```python", result.best_code.rstrip(), "```", ""]
     for r in result.rounds:
         lines += [f"## Round {r['round']}", ""]

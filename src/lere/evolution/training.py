@@ -57,4 +57,5 @@ def train_candidate(job: TrainJob) -> dict[str, Any]:
             "S_ep_all": [float(x) for x in ev.S_ep], "PER_ep_all": [float(x) for x in ev.PER_ep],
             "returns": [float(x) for x in np.asarray(ev.returns)], "eval_records": paths,
             "evaluations": [evaluation_entry(e, reward.weights) for e in result.evaluations],
-            "history": history, "policy_dir": "train", "env_steps": int(result.env_steps)}
+            "history": history, "policy_dir": "train", "env_steps": int(result.env_steps),
+            "updates": int(result.history[-1].get("updates", 0)) if result.history else 0}

@@ -16,20 +16,58 @@ from lere.experiments.training import REPRO_TRAINER
 from lere.io import atomic_write_json
 from lere.jobs import TrainJob, run_jobs
 
-__all__ = ["Table", "ExperimentOutput", "ReproContext", "METHOD_REWARDS", "s_ep_sample"]
+__all__ = ["Table", "ExperimentOutput", "ReproContext", "METHOD_REWARDS", "s_ep_sample", "budget_of",
+           "baseline_budget"]
 
-# The paper's three reward designs and the built-in reward each one trains with (Section VIII-B).
-METHOD_REWARDS: dict[str, str] = {"Human": "human", "EUREKA": "eureka", "LERE": "lere_opt"}
+# The paper's three reward designs and the built-in reward each one trains with (Section VIII-B): the rewards the
+# paper published, transcribed, hence "-paper" (the rewards our own loops evolve are "LERE-ours" / "EUREKA-ours").
+METHOD_REWARDS: dict[str, str] = {"Human": "human", "EUREKA-paper": "eureka", "LERE-paper": "lere_opt"}
+CURVE_POINTS = 10
+"""periodic evaluations per training job: its learning curve, which the claims read for convergence"""
+CURVE_SEED = 50_000
+"""first seed of the periodic evaluations, apart from the test seeds (10_000 + the reproduction's seed, ...)"""
+# MaddpgConfig fields that place or log a training but do not change what it learns
+_UNLEARNED = ("eval_every", "eval_episodes", "eval_seed", "checkpoint_every", "save_buffer", "episodes")
+
+
+def budget_of(jobs: Sequence[TrainJob]) -> dict[str, Any]:
+    """What the policies of one claims sample were trained with: the learner and a digest of its configuration,
+    episodes, slots per episode, training and test realizations, and the training seeds. Two samples are
+    compared only when these match (:mod:`lere.experiments.claims`)."""
+    import hashlib
+    import json
+
+    from lere.config import config_to_dict
+
+    budgets = []
+    for job in jobs:
+        learner = {k: v for k, v in config_to_dict(job.config)["maddpg"].items() if k not in _UNLEARNED}
+        sc = job.config.scenario
+        budgets.append({"trained": True, "learner": job.config.maddpg.learner,
+                        "learner_config": hashlib.sha256(json.dumps(learner, sort_keys=True).encode()).hexdigest()[:8],
+                        "episodes": job.episodes, "episode_length": sc.episode_length,
+                        "realizations": sc.radio.realizations, "eval_realizations": sc.radio.eval_realizations})
+        if budgets[-1] != budgets[0]:
+            raise ValueError(f"jobs of one sample must share their budget: {job.name} differs from {jobs[0].name}")
+    return {**budgets[0], "training_seeds": [int(j.seed) for j in jobs]}
+
+
+def baseline_budget(scenario: Any) -> dict[str, Any]:
+    """The budget record of an untrained baseline tested on ``scenario``'s evaluation realizations."""
+    return {"trained": False, "eval_realizations": scenario.radio.eval_realizations}
 
 
 def s_ep_sample(jobs: Sequence[TrainJob], results: dict[str, dict], motion: str) -> dict[str, Any]:
     """The ``samples`` entry of training jobs (training seeds of one variant, same test seeds) tested under
-    ``motion``; ``results`` maps job keys to their results."""
+    ``motion``: S_ep per training seed and test seed, the budget, and each run's learning curve (test S_ep at
+    its periodic evaluations); ``results`` maps job keys to their results."""
     first = jobs[0]
     if any((j.eval_seed, j.eval_episodes) != (first.eval_seed, first.eval_episodes) for j in jobs):
         raise ValueError("jobs of one sample must share their test seeds (eval_seed, eval_episodes)")
+    curves = [[row["S_ep_mean"] for row in results[j.key].get("evaluations", [])] for j in jobs]
     return {"test_seeds": list(range(first.eval_seed, first.eval_seed + first.eval_episodes)),
-            "S_ep": [list(results[j.key]["tests"][motion]["S_ep"]) for j in jobs]}
+            "S_ep": [list(results[j.key]["tests"][motion]["S_ep"]) for j in jobs], "budget": budget_of(jobs),
+            "curves": curves if all(curves) else None}
 
 
 @dataclass
@@ -119,14 +157,20 @@ class ReproContext:
         total_steps = episodes * scenario.episode_length
         m = dataclasses.replace(self.base.maddpg, **self.preset.maddpg)
         # Short budgets: start learning after a fifth of the steps and decay exploration over the run.
+        # The learning curve: CURVE_POINTS periodic evaluations on seeds apart from the tests' (10_000 + seed ..).
         maddpg = dataclasses.replace(
             m, warmup_steps=min(m.warmup_steps, max(m.batch_size, total_steps // 5)),
             noise_decay_episodes=min(m.noise_decay_episodes, max(1, episodes)),
-            eval_every=min(m.eval_every, max(1, episodes)), checkpoint_every=min(m.checkpoint_every, max(1, episodes)))
+            eval_every=max(1, episodes // CURVE_POINTS), eval_episodes=min(m.eval_episodes, self.preset.eval_episodes),
+            eval_seed=CURVE_SEED, checkpoint_every=min(m.checkpoint_every, max(1, episodes)))
         return dataclasses.replace(self.base, scenario=scenario, maddpg=maddpg)
 
     def job(self, label: str, reward_source: str, motion: str, seed: int, config: LereConfig | None = None,
-            episodes: int | None = None, eval_motions: Sequence[str] = ("im", "fm")) -> TrainJob:
+            episodes: int | None = None, eval_motions: Sequence[str] | None = None) -> TrainJob:
+        """A training job at this preset's budget; tested under both motions when IM-trained (the matched and the
+        mismatched test), under FM when FM-trained (the only test the experiments read)."""
+        if eval_motions is None:
+            eval_motions = ("im", "fm") if motion == "im" else ("fm",)
         job = TrainJob(name=label, trainer=REPRO_TRAINER, reward_code=reward_source,
                        config=config if config is not None else self.config(), seed=seed,
                        episodes=self.preset.episodes if episodes is None else episodes,

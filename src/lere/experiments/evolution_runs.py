@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
-import json
-from pathlib import Path
 from typing import Any
 
 from lere.experiments.core import ReproContext
 
-__all__ = ["VARIANTS", "evolution_run", "round_best_metrics", "best_metrics", "best_sample"]
+__all__ = ["VARIANTS", "FAMILY", "evolution_run", "evolved_rewards", "retrained_jobs", "round_best_metrics",
+           "best_metrics"]
 
 # variant -> (method, EvolutionConfig switches turned off)
 VARIANTS: dict[str, tuple[str, tuple[str, ...]]] = {
@@ -44,6 +43,29 @@ def evolution_run(ctx: ReproContext, variant: str) -> Any:
     return run_lere(cfg, out, seed=ctx.seed, resume=out.exists(), progress=ctx.progress, bank=bank)
 
 
+# variant -> the name its best reward's policies carry once retrained at the main budget
+FAMILY: dict[str, str] = {"LERE": "LERE-ours", "EUREKA": "EUREKA-ours", "w/o Macro": "w/o Macro",
+                          "w/o Micro": "w/o Micro", "w/o Logic": "w/o Logic", "w/o Context": "w/o Context"}
+
+
+def evolved_rewards(ctx: ReproContext, variants: tuple[str, ...]) -> dict[str, str]:
+    """The best reward code (R_opt) each evolution variant found, by family name (:data:`FAMILY`); a variant
+    whose run trained no candidate has none."""
+    out = {}
+    for variant in variants:
+        result = evolution_run(ctx, variant)
+        if result.best_code is not None:
+            out[FAMILY[variant]] = result.best_code
+    return out
+
+
+def retrained_jobs(ctx: ReproContext, rewards: dict[str, str], motions: tuple[str, ...]) -> dict:
+    """(family, motion, seed) -> the main-budget training job of each evolved reward: the same budget, training
+    seeds and test seeds as the paper's rewards' jobs (a comparison between them is then a claim)."""
+    return {(family, motion, seed): ctx.job(f"{family}-{motion.upper()}-N6-s{seed}", code, motion, seed)
+            for family, code in rewards.items() for motion in motions for seed in ctx.preset.seeds}
+
+
 def round_best_metrics(result: Any) -> list[dict[str, float] | None]:
     """R_i*'s test S_ep / PER_ep per round (initial round first); None where a round trained nothing."""
     return [None if best is None else {"S_ep": float(best["S_ep"]), "PER_ep": float(best["PER_ep"])}
@@ -55,22 +77,3 @@ def best_metrics(result: Any) -> dict[str, float] | None:
     if not result.best_metrics:
         return None
     return {"S_ep": float(result.best_metrics["S_ep"]), "PER_ep": float(result.best_metrics["PER_ep"])}
-
-
-def best_sample(result: Any) -> dict[str, Any] | None:
-    """R_opt's per-test-seed S_ep (a claims ``samples`` entry), read from its candidate's stored outcome
-    and the run's stored config (whose test seeds every candidate shares); None when no candidate
-    trained or the outcome holds no per-seed values."""
-    from lere.config import load_config
-
-    if result.best_policy_dir is None:
-        return None
-    path = Path(result.best_policy_dir).parent / "result.json"  # the candidate's outcome beside its policy
-    if not path.is_file():
-        return None
-    values = json.loads(path.read_text(encoding="utf-8")).get("S_ep_all")
-    cfg = load_config(Path(result.out) / "config.toml")
-    first = cfg.maddpg.eval_seed
-    if values is None or len(values) != cfg.evolution.eval_episodes:
-        return None
-    return {"test_seeds": list(range(first, first + len(values))), "S_ep": [list(values)]}

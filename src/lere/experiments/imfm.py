@@ -37,9 +37,9 @@ from lere.config import PAPER_MADDPG, LereConfig
 from lere.experiments import paper_values
 from lere.experiments.claims import magnitude
 from lere.experiments.conditions import baseline_of
-from lere.experiments.core import ExperimentOutput, ReproContext, Table
+from lere.experiments.core import CURVE_POINTS, CURVE_SEED, ExperimentOutput, ReproContext, Table
 from lere.experiments.layouts import reading_config
-from lere.experiments.metrics import levelled_off, ratio_interval
+from lere.experiments.metrics import delta_drop_interval, delta_gain_interval, levelled_off
 from lere.experiments.presets import ImfmBudget
 from lere.experiments.style import figure, save_figure
 from lere.experiments.training import REPRO_TRAINER
@@ -58,10 +58,6 @@ FM_TRAINING_THRESHOLD_PCT = 10.0
 """a training choice is FM-trained too (for its Delta_gain) when its Delta_drop reaches this [%]"""
 HEADLINE_PCT = 30.0
 """the issue's bar for "the paper's effect appears": Delta_drop of 30 % or more"""
-CURVE_POINTS = 10
-"""periodic evaluations per training run (the learning curve)"""
-CURVE_SEED = 50_000
-"""first seed of the periodic evaluations, apart from the test seeds (10_000 + the reproduction's seed)"""
 
 
 # Learner name -> the MaddpgConfig fields it sets on the base config.
@@ -135,24 +131,18 @@ def _cells(results: Sequence[Mapping[str, Any]], layouts: Sequence[int], seeds: 
     return [np.array([next(it)["tests"][condition][metric] for _ in seeds]) for _ in layouts]
 
 
-def _pct(ratio: float, ci: tuple[float, float] | None, drop: bool) -> dict[str, Any]:
-    """Delta_drop = 100 (1 - R) or Delta_gain = 100 (R - 1) with its interval."""
-    if drop:
-        return {"mean": 100.0 * (1.0 - ratio), "ci95": None if ci is None else [100.0 * (1.0 - ci[1]),
-                                                                                  100.0 * (1.0 - ci[0])]}
-    return {"mean": 100.0 * (ratio - 1.0), "ci95": None if ci is None else [100.0 * (ci[0] - 1.0),
-                                                                              100.0 * (ci[1] - 1.0)]}
+def _pct(value: float, ci: tuple[float, float] | None) -> dict[str, Any]:
+    return {"mean": value, "ci95": None if ci is None else list(ci)}
 
 
 def _delta_drop(im_results, layouts, seeds, condition: str = "fm") -> dict[str, Any]:
-    s_fm = _cells(im_results, layouts, seeds, condition)
-    s_im = _cells(im_results, layouts, seeds, baseline_of(condition))
-    return _pct(*ratio_interval(s_fm, s_im), drop=True)
+    return _pct(*delta_drop_interval(_cells(im_results, layouts, seeds, baseline_of(condition)),
+                                     _cells(im_results, layouts, seeds, condition)))
 
 
 def _delta_gain(fm_results, im_results, layouts, seeds, condition: str = "fm") -> dict[str, Any]:
-    return _pct(*ratio_interval(_cells(fm_results, layouts, seeds, condition),
-                                _cells(im_results, layouts, seeds, condition)), drop=False)
+    return _pct(*delta_gain_interval(_cells(fm_results, layouts, seeds, condition),
+                                     _cells(im_results, layouts, seeds, condition)))
 
 
 def _mean(results, condition: str, metric: str = "S_ep") -> float:
@@ -199,7 +189,8 @@ def _sensitivity_row(choice, value, learner, drop, gain) -> dict[str, Any]:
 
 
 def summary(learners: Mapping[str, Any], sensitivity: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """``{"learners": {"paper": L, "default": L}, "sensitivity": [S, ...]}`` (the study's summary.json)."""
+    """``{"learners": {"paper": L, "default": L}, "sensitivity": [S, ...]}`` (the study's summary.json, which also
+    holds the stated ``conclusion``)."""
     return {"learners": dict(learners), "sensitivity": list(sensitivity)}
 
 
@@ -293,14 +284,15 @@ def run(ctx: ReproContext) -> ExperimentOutput:
         elif factor > 1:  # the longer IM training against the baseline-length FM training
             gain = _delta_gain(base_fm, im_res[key], [first], seeds)
         sensitivity.append(_sensitivity_row(*key, drops[key], gain))
-    data = summary(learners, sensitivity)
+    conclusion = _conclusion(learners, sensitivity)
+    data = {**summary(learners, sensitivity), "conclusion": conclusion}
     atomic_write_json(ctx.out / "imfm" / "summary.json", data)
     out = ExperimentOutput(key="imfm", title="Beyond the paper: why IM-trained policies do or do not drop under FM "
                                              "execution (the IM -> FM study)")
     out.tables += [_learner_table(learners), _mechanism_table(res, layouts, seeds), _sensitivity_table(sensitivity)]
     choice_curves = {f"{c} = {v} ({learner})": im_res[(c, v, learner)] for c, v, learner in choices}
     out.figures += _figures(ctx, res, layouts, seeds, choice_curves, sensitivity)
-    out.notes += _conclusion(learners, sensitivity)
+    out.notes += conclusion
     out.notes.append(f"Budgets: paper learner {budget.episodes_paper} episodes, default learner "
                      f"{budget.episodes_default}, T = {budget.episode_length} slots, {len(layouts)} layout(s) x "
                      f"{len(seeds)} training seeds, {budget.eval_episodes} test episodes per condition at "

@@ -8,6 +8,7 @@ its own folder (``layout_<seed>/``), and :func:`pool` merges the per-layout outp
   integer); a text cell that differs between layouts lists the layouts' values;
 * samples (the claims table's per-test-seed S_ep): concatenated, each test seed named ``<layout>:<seed>``, so
   that two policies stay paired per layout, training seed and test seed and the claims pool every layout's tests;
+  the budget must be the same in every layout, and the learning curves of every layout's runs are kept together;
 * figures: the first layout's (each layout's own report has its figures), wall times: summed.
 
 Beyond the paper, ``"episode"`` draws a new layout every episode (generalisation over layouts).
@@ -82,9 +83,16 @@ def _pool_samples(outputs: Mapping[str, ExperimentOutput]) -> dict[str, dict[str
         n_train = {len(p["S_ep"]) for p in parts}
         if len(n_train) != 1:
             raise ValueError(f"samples[{key!r}]: the layouts hold different numbers of training seeds {sorted(n_train)}")
+        budgets = [p.get("budget") for p in parts]
+        if any(b != budgets[0] for b in budgets):
+            raise ValueError(f"samples[{key!r}]: the layouts' policies were trained on different budgets")
+        curves = [p.get("curves") for p in parts]
         pooled[key] = {
             "test_seeds": [f"{label}:{s}" for label, p in zip(labels, parts) for s in p["test_seeds"]],
-            "S_ep": [[x for p in parts for x in p["S_ep"][i]] for i in range(n_train.pop())]}
+            "S_ep": [[x for p in parts for x in p["S_ep"][i]] for i in range(n_train.pop())],
+            "budget": budgets[0],
+            # every layout's training runs, for the convergence check (None when a layout has none)
+            "curves": None if any(c is None for c in curves) else [run for c in curves for run in c]}
     return pooled
 
 

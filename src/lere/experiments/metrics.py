@@ -14,7 +14,8 @@ import numpy as np
 from scipy import stats
 
 __all__ = ["s_ep", "per_ep", "delta_drop", "delta_gain", "mean_ci95", "crossed_interval", "ratio_interval",
-           "LEVEL_TOLERANCE_PCT", "levelled_off"]
+           "delta_drop_interval", "delta_gain_interval",
+           "LEVEL_TOLERANCE_PCT", "MIN_CURVE_POINTS", "levelled_off"]
 
 
 def s_ep(se_mean_per_slot: Sequence[float], window: int = 5) -> float:
@@ -126,6 +127,8 @@ def ratio_interval(numerator: Sequence[np.ndarray], denominator: Sequence[np.nda
     return ratio, None if ci is None else (ratio + ci[0], ratio + ci[1])
 
 
+MIN_CURVE_POINTS = 4
+"""evaluations a learning curve needs before it can be judged levelled off or not"""
 LEVEL_TOLERANCE_PCT = 5.0
 """a learning curve has levelled off when the data support no rise of this much [%] over its last quarter"""
 
@@ -136,14 +139,15 @@ def levelled_off(curves: Sequence[Sequence[float]], tolerance_pct: float = LEVEL
     Per run, the rise of the last quarter of the evaluations over the quarter before it, in percent of the
     latter; over runs, its mean and 95 % Student-t interval. ``levelled`` when the interval's upper end (the
     value itself for one run) lies below ``tolerance_pct``: a curve still rising by that much, or too noisy to
-    rule it out, has not levelled off. ``levelled`` is None for curves of fewer than two evaluations.
+    rule it out, has not levelled off. ``levelled`` is None for curves of fewer than :data:`MIN_CURVE_POINTS`
+    evaluations (a quarter of the curve must hold at least one).
     """
     values = np.asarray(curves, dtype=np.float64)
     if values.ndim != 2 or values.size == 0 or not np.isfinite(values).all():
         raise ValueError(f"curves must be a non-empty (runs, evaluations) array of finite values, got shape "
                          f"{values.shape}")
     points = values.shape[1]
-    if points < 2:
+    if points < MIN_CURVE_POINTS:
         return {"rise_pct": None, "ci95": None, "levelled": None, "runs": int(values.shape[0]), "points": points}
     q = max(1, points // 4)
     before, last = values[:, -2 * q:-q].mean(axis=1), values[:, -q:].mean(axis=1)
@@ -153,3 +157,19 @@ def levelled_off(curves: Sequence[Sequence[float]], tolerance_pct: float = LEVEL
     ci = None if rise.size < 2 else [mean - half, upper]
     return {"rise_pct": mean, "ci95": ci, "levelled": bool(upper < tolerance_pct), "runs": int(values.shape[0]),
             "points": points}
+
+
+def delta_drop_interval(s_im: Sequence[np.ndarray], s_fm: Sequence[np.ndarray], level: float = 0.95) \
+        -> tuple[float, tuple[float, float] | None]:
+    """Delta_drop [%] = 100 (1 - S_FM / S_IM) of IM-trained policies and its interval (:func:`ratio_interval`);
+    ``s_im`` / ``s_fm``: per stratum, the (training seeds, test seeds) S_ep under IM and FM tests, cell for cell."""
+    ratio, ci = ratio_interval(s_fm, s_im, level)
+    return 100.0 * (1.0 - ratio), None if ci is None else (100.0 * (1.0 - ci[1]), 100.0 * (1.0 - ci[0]))
+
+
+def delta_gain_interval(fm_trained: Sequence[np.ndarray], im_trained: Sequence[np.ndarray], level: float = 0.95) \
+        -> tuple[float, tuple[float, float] | None]:
+    """Delta_gain [%] = 100 (S_FM(FM-trained) / S_FM(IM-trained) - 1) and its interval (:func:`ratio_interval`);
+    per stratum, the two policies' FM-test S_ep paired by training seed index and test seed."""
+    ratio, ci = ratio_interval(fm_trained, im_trained, level)
+    return 100.0 * (ratio - 1.0), None if ci is None else (100.0 * (ci[0] - 1.0), 100.0 * (ci[1] - 1.0))

@@ -166,6 +166,14 @@ def _policy_scores(ctx: ReproContext, seeds: list[int]) -> dict[str, list[float]
     return scores
 
 
+def _tested_on(scenario, seeds: list[int]) -> str:
+    """What the oracle's test seeds vary: whole layouts, or (one layout kept) the initial states and radio draws."""
+    if scenario.ue_layout == "fixed":
+        return (f"{len(seeds)} test episode(s) of the one user layout (test seeds {seeds[0]}..: initial UAV states "
+                "and radio draws)")
+    return f"{len(seeds)} test layout(s) (test seeds {seeds[0]}..)"
+
+
 def run(ctx: ReproContext) -> ExperimentOutput:
     from tqdm import tqdm
 
@@ -187,8 +195,8 @@ def run(ctx: ReproContext) -> ExperimentOutput:
         rows.append([name, float(np.mean(values)), 100.0 * float(np.mean(values)) / float(np.mean(oracle)), "--"])
     out = ExperimentOutput(key="oracle", title="Distance to an FM-scored black-box search (beyond the paper)")
     out.tables.append(Table(
-        name="oracle", caption=f"FM-test S_ep [bit/s/Hz] on {len(seeds)} test layouts (test seeds {seeds[0]}..): "
-                               "the differential-evolution search over targets, scored by FM execution, versus the "
+        name="oracle", caption=f"FM-test S_ep [bit/s/Hz] on {_tested_on(scenario, seeds)}: the "
+                               "differential-evolution search over targets, scored by FM execution, versus the "
                                "policies",
         columns=["policy", "S_ep", "% of search", "search evaluations"], rows=rows))
     out.notes.append(f"Search: scipy differential evolution, first {ctx.preset.oracle_static_generations} "

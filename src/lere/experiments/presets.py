@@ -1,5 +1,6 @@
-"""Budgets of ``lere reproduce``: smoke (CI), quick (a laptop, < 20 min), standard (every claim tested on 3 layouts,
-3 training seeds and 20 test episodes, ~3 h on 2 cores) and paper (full scale).
+"""Budgets of ``lere reproduce``: smoke (CI), quick (a laptop, minutes), standard (every claim tested on 3 layouts,
+3 training seeds and 20 test episodes at a budget where the policies level off, ~4 h on 2 cores) and paper (full
+scale).
 
 A preset only scales budgets (episodes, seeds, antenna sweep, evolution rounds); the physics and
 the radio model are the defaults of :mod:`lere.config` in every preset except where a field below
@@ -91,22 +92,24 @@ class ReproducePreset:
     """the IM -> FM study's budget (``lere reproduce --only imfm``; not part of a default run)"""
 
 
-# smoke and quick train the default (shared) learner (quick with a stronger anchor, below); paper trains the
-# paper's MADDPG (Section VI-B, the Table's values), which its report says.
+# smoke trains the default (shared) learner; quick and standard its measured cheaper variant (a quarter of the update
+# arithmetic per transition: hidden 128 x 128, an update every 8 slots; 3.4x the paper learner's training throughput
+# and within noise of the default at 600 episodes, docs/design.md "Learner"), so that standard's policies can level
+# off within its wall budget; paper trains the paper's MADDPG (Section VI-B, the Table's values). The report says
+# which.
 _PAPER_LEARNER = MappingProxyType(dict(PAPER_MADDPG))
-# A quick training makes ~140 critic updates: the critic is then too young for its action gradient, which at the
+_FAST_LEARNER = MappingProxyType({"hidden": (128, 128), "update_every": 8})
+# A quick training makes ~150 critic updates: the critic is then too young for its action gradient, which at the
 # default anchor (0.02, chosen on 600-episode runs) saturated actors and stacked the UAVs in a corner within the
 # budget (LERE-FM seed 0 on layout 0: S_ep 1.05). A five times stronger anchor keeps the actor near its prior
-# while it improves on it: every trained policy of the quick cross_eval then scored 4.9-5.7 (docs/design.md
-# "Learner", anchor).
-_SHORT_BUDGET = MappingProxyType({"anchor_weight": 0.1})
+# while it improves on it (docs/design.md "Learner", anchor). Standard's ~2400 updates take the default anchor.
+_QUICK_LEARNER = MappingProxyType({**_FAST_LEARNER, "anchor_weight": 0.1})
 
 
 # The IM -> FM study at the paper's T = 100 slots, 3 layouts x 3 seeds: the paper's learner (an update every slot,
 # ~3 s per episode on one core) for 200 episodes, where its test S_ep on layout 0 has levelled off (a probe: 4.44,
-# 5.72, 5.84 after 100, 150, 200 episodes), the default learner for 300 (the fixed-layout protocol of
-# docs/results/learner); ~12 h of one core, ~6 h on 2 cores.
-_IMFM_STANDARD = ImfmBudget(episodes_paper=200, episodes_default=300, episode_length=100, realizations=200,
+# 5.72, 5.84 after 100, 150, 200 episodes), the default learner for 200 too (~2 s per episode); ~10 h of one core.
+_IMFM_STANDARD = ImfmBudget(episodes_paper=200, episodes_default=200, episode_length=100, realizations=200,
                             eval_realizations=500, eval_episodes=20, layouts=(0, 1, 2), seeds=(0, 1, 2))
 
 PRESETS: dict[str, ReproducePreset] = {
@@ -115,25 +118,26 @@ PRESETS: dict[str, ReproducePreset] = {
         eval_episodes=1, antennas=(6,), scales=((2, 4), (4, 10)), flight_preset="smoke",
         lere_iterations=1, lere_candidates=2, eureka_iterations=1, eureka_candidates=2, evolution_episodes=2,
         oracle_layouts=1, oracle_generations=1, oracle_static_generations=2, workers=2),
+    # quick: every experiment on one layout in minutes; its policies have not levelled off, which its claims say.
     "quick": ReproducePreset(
-        name="quick", episodes=20, episode_length=40, realizations=64, eval_realizations=200, seeds=(0, 1),
-        eval_episodes=4, antennas=(4, 6, 8), scales=((3, 8), (4, 10), (6, 16)), flight_preset="quick",
-        lere_iterations=3, lere_candidates=3, eureka_iterations=2, eureka_candidates=4, evolution_episodes=4,
+        name="quick", episodes=40, episode_length=40, realizations=64, eval_realizations=200, seeds=(0, 1),
+        eval_episodes=4, antennas=(4, 6, 8), scales=((3, 8), (4, 10)), flight_preset="quick",
+        lere_iterations=2, lere_candidates=2, eureka_iterations=1, eureka_candidates=3, evolution_episodes=10,
         oracle_layouts=2, oracle_generations=4, oracle_static_generations=30, workers=2,
-        maddpg=_SHORT_BUDGET,
+        maddpg=_QUICK_LEARNER,
         imfm=ImfmBudget(episodes_paper=30, episodes_default=30, episode_length=40, realizations=64,
                         eval_realizations=200, eval_episodes=4, layouts=(0,), seeds=(0, 1))),
-    # standard: the smallest budget whose claims table rests on the statistics the claims need (3 fixed layouts,
-    # 3 training seeds per cross_eval and ablation row, 20 test episodes), sized from measured costs (one training
-    # of 30 x 40 slots ~ 60 s of one core, the update dominating) to ~2 h on 2 cores; the committed run took 3 h 18 min
-    # summed over experiments on a partly shared machine (the ablation's evolution runs cost more than estimated).
-    # The per-experiment wall times are in docs/results/standard/.
+    # standard: every claim on 3 fixed layouts x 3 training seeds with 20 test episodes, at a main budget where the
+    # policies level off: 500 episodes of 40 slots (20 000 env steps, ~2 400 updates of the cheaper learner; a probe
+    # on layout 0 plateaued near S_ep 5.3 after ~300 episodes). Each evolution variant trains its candidates for
+    # 150 episodes, then every variant's best reward is retrained at the main budget. Sized from measured costs
+    # (~150 s of one core per main job, evaluations included) to ~4 h on 2 cores; resumable.
     "standard": ReproducePreset(
-        name="standard", episodes=30, episode_length=40, realizations=100, eval_realizations=500, seeds=(0, 1, 2),
+        name="standard", episodes=500, episode_length=40, realizations=100, eval_realizations=500, seeds=(0, 1, 2),
         eval_episodes=20, antennas=(4, 6, 8), scales=((3, 8), (4, 10), (6, 16)), flight_preset="quick",
-        lere_iterations=2, lere_candidates=2, eureka_iterations=2, eureka_candidates=2, evolution_episodes=15,
+        lere_iterations=2, lere_candidates=2, eureka_iterations=2, eureka_candidates=2, evolution_episodes=150,
         oracle_layouts=3, oracle_generations=6, oracle_static_generations=40, workers=2, layout_seeds=(0, 1, 2),
-        maddpg=_SHORT_BUDGET, imfm=_IMFM_STANDARD),
+        maddpg=_FAST_LEARNER, imfm=_IMFM_STANDARD),
     "paper": ReproducePreset(
         name="paper", episodes=1500, episode_length=100, realizations=200, eval_realizations=1000,
         seeds=(0, 1, 2), eval_episodes=20, antennas=(2, 4, 6, 8, 10), scales=((3, 8), (4, 10), (5, 12), (6, 16)),

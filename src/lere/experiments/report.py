@@ -15,11 +15,11 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from lere.experiments.claims import RULES, Claim, claims_table
+from lere.experiments.claims import POLICY_NOTE, RULES, Claim, claims_table
 from lere.experiments.core import ExperimentOutput, Table
 from lere.io import atomic_write_json, atomic_write_text
 
-__all__ = ["write_report", "environment_info", "format_cell"]
+__all__ = ["write_report", "environment_info", "format_cell", "column_decimals"]
 
 _PACKAGES = ("lere", "numpy", "scipy", "numba", "torch", "pettingzoo", "gymnasium", "scikit-learn", "matplotlib",
              "openai", "ray")
@@ -39,8 +39,18 @@ def environment_info() -> dict[str, str]:
     return info
 
 
-def format_cell(value: Any) -> str:
-    """Numbers to 3 significant decimals (integers as they are), None as '--'."""
+def column_decimals(values: Sequence[Any]) -> int:
+    """Decimals for one table column: 2, or as many as show its smallest non-zero value to 2 significant digits
+    (at most 4), so every number in the column has the same format."""
+    small = [abs(v) for v in values if isinstance(v, float) and not isinstance(v, bool) and math.isfinite(v)
+             and 0.0 < abs(v) < 0.1]
+    if not small:
+        return 2
+    return min(4, max(2, 1 - math.floor(math.log10(min(small)))))
+
+
+def format_cell(value: Any, decimals: int = 2) -> str:
+    """Numbers with ``decimals`` decimals (integers as they are, 1000 and above without decimals), None as '--'."""
     if value is None:
         return "--"
     if isinstance(value, bool):
@@ -50,21 +60,26 @@ def format_cell(value: Any) -> str:
     if isinstance(value, float):
         if not math.isfinite(value):
             return "nan"
-        return f"{value:.0f}" if abs(value) >= 1000 else f"{value:.3g}" if abs(value) < 0.01 and value else f"{value:.2f}"
+        return f"{value:.0f}" if abs(value) >= 1000 else f"{value:.{decimals}f}"
     return str(value)
+
+
+def _formatted(table: Table) -> list[list[str]]:
+    """The table's cells as text, one number format per column."""
+    decimals = [column_decimals([row[c] for row in table.rows]) for c in range(len(table.columns))]
+    return [[format_cell(v, d) for v, d in zip(row, decimals)] for row in table.rows]
 
 
 def _md_table(table: Table) -> str:
     head = "| " + " | ".join(c.replace("|", "\\|") for c in table.columns) + " |"
     sep = "|" + "|".join("---" for _ in table.columns) + "|"
-    body = ["| " + " | ".join(format_cell(v).replace("|", "\\|") for v in row) + " |" for row in table.rows]
+    body = ["| " + " | ".join(v.replace("|", "\\|") for v in row) + " |" for row in _formatted(table)]
     return "\n".join([f"*{table.caption}*", "", head, sep, *body])
 
 
 def _html_table(table: Table) -> str:
     head = "".join(f"<th>{html.escape(c)}</th>" for c in table.columns)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(format_cell(v))}</td>" for v in row) + "</tr>"
-                   for row in table.rows)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(v)}</td>" for v in row) + "</tr>" for row in _formatted(table))
     return (f"<p><em>{html.escape(table.caption)}</em></p><table><thead><tr>{head}</tr></thead>"
             f"<tbody>{body}</tbody></table>")
 
@@ -77,7 +92,8 @@ def write_report(out: Path, outputs: Sequence[ExperimentOutput], header: dict[st
     for key in ("preset", "seed", "designer", "started", "total_wall_time_s"):
         md.append(f"- {key.replace('_', ' ')}: {format_cell(header[key])}")
     claims_tab = claims_table(claims)
-    md += ["", "## Claims of the paper", "", _md_table(claims_tab), "", *[f"- {rule}" for rule in RULES]]
+    md += ["", "## Claims of the paper", "", _md_table(claims_tab), "", f"- policies: {POLICY_NOTE}.",
+           *[f"- {rule}" for rule in RULES]]
     md += ["", "## Discussion: where ours differ from the paper", ""]
     md += [f"- {line}" for line in discussion]
     for exp in outputs:
@@ -108,6 +124,7 @@ def write_report(out: Path, outputs: Sequence[ExperimentOutput], header: dict[st
     for key in ("preset", "seed", "designer", "started", "total_wall_time_s"):
         parts.append(f"<li>{key.replace('_', ' ')}: {html.escape(format_cell(header[key]))}</li>")
     parts.append(f"</ul><h2>Claims of the paper</h2>{_html_table(claims_tab)}<ul>"
+                 + f"<li>policies: {html.escape(POLICY_NOTE)}.</li>"
                  + "".join(f"<li>{html.escape(rule)}</li>" for rule in RULES) + "</ul>")
     parts.append("<h2>Discussion: where ours differ from the paper</h2><ul>")
     parts += [f"<li>{html.escape(line)}</li>" for line in discussion]

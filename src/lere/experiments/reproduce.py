@@ -21,7 +21,7 @@ import tomli_w
 from lere.config import LereConfig, config_to_dict
 from lere.experiments import (ablation, antennas, convergence, cross_eval, efficiency, flight_study, imfm, oracle,
                               trajectories, transfer)
-from lere.experiments.claims import compute_claims
+from lere.experiments.claims import compute_claims, flight_trend_counts, weak_policies
 from lere.experiments.core import ExperimentOutput, ReproContext
 from lere.experiments.layouts import EPISODE_FOLDER, LAYOUT_FREE, READINGS, layout_folder, pool, reading_config
 from lere.experiments.presets import get_preset
@@ -98,21 +98,18 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str,
                      "(feedback ablations, per-round table, efficiency) measure our loop with that designer.")
     trends = _table(outputs, "flight_errors", "flight_trends")
     if trends is not None:
-        held = sum(row[1] == "yes" for row in trends.rows)
-        lines.append(f"Flight model: {held} of {len(trends.rows)} of the paper's Section IV trends hold in our model "
-                     "(table in the flight section).")
+        counts = flight_trend_counts(trends)
+        shown = ", ".join(f"{n} of {total} with the {col.removeprefix('ours-')} profile"
+                          for col, (n, total) in counts.items())
+        lines.append(f"Flight model: of the paper's Section IV trends, our model shows {shown} (table in the flight "
+                     "section).")
     table = _table(outputs, "oracle", "oracle")
-    if table is not None:
-        rows = {row[0]: row[1] for row in table.rows}
-        learned = {k: v for k, v in rows.items() if k.endswith("-FM")}
-        floor = max(rows.get("Random", 0.0), rows.get("Hover", 0.0))
-        weak = [k for k, v in learned.items() if v < floor]
-        if weak:
-            lines.append(f"At this budget the MADDPG policies {weak} score below the random/hover baselines "
-                         f"({floor:.2f} bit/s/Hz) and far below K-means-PPA ({rows.get('K-means-PPA', float('nan')):.2f}); "
-                         "they have not learned the task, so the claims table's reward-design comparisons compare "
-                         "near-untrained policies. The paper's ordering can only be tested at a training budget "
-                         "where MADDPG beats these baselines.")
+    weak = None if table is None else weak_policies(table)
+    if weak is not None and weak[0]:
+        names, floor = weak
+        lines.append(f"At this budget the MADDPG policies {names} score below the random/hover baselines "
+                     f"({floor:.2f} bit/s/Hz): they have not learned the task, so the claims table's reward-design "
+                     "comparisons compare near-untrained policies.")
     return lines
 
 
@@ -246,6 +243,13 @@ def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: 
     if episode_cross is not None:
         outputs[BEYOND] = beyond_the_paper(pool({EPISODE_FOLDER: episode_cross}))
         _save_if_changed(outputs[BEYOND], out / "experiments" / f"{BEYOND}.json")
+    conclusion = out / "imfm" / "summary.json"
+    if "cross_eval" in outputs and "imfm" in outputs and conclusion.is_file():
+        # the IM -> FM study answers why Delta_drop and Delta_gain are what they are: its conclusion goes here too
+        lines = json.loads(conclusion.read_text(encoding="utf-8")).get("conclusion", [])
+        outputs["cross_eval"] = dataclasses.replace(
+            outputs["cross_eval"], notes=[*outputs["cross_eval"].notes,
+                                          *(f"The IM -> FM study (section below): {line}" for line in lines)])
     header["total_wall_time_s"] = sum(o.wall_time_s for o in outputs.values())
     write_report(out, list(outputs.values()), header,
                  discussion(outputs, preset, base.evolution.designer, learner, readings=list(passes),

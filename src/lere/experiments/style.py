@@ -18,7 +18,8 @@ from lere.io import atomic_write_bytes  # noqa: E402
 __all__ = ["figure", "save_figure", "METHOD_COLORS", "MOTION_STYLES"]
 
 METHOD_COLORS: dict[str, str] = {
-    "Human": "#4c72b0", "EUREKA": "#dd8452", "LERE": "#55a868", "K-means-PPA": "#8172b3",
+    "Human": "#4c72b0", "EUREKA-paper": "#dd8452", "LERE-paper": "#55a868", "EUREKA-ours": "#c44e52",
+    "LERE-ours": "#2f7d3a", "K-means-PPA": "#8172b3",
     "Random": "#937860", "Hover": "#da8bc3", "Oracle": "#000000",
 }
 MOTION_STYLES: dict[str, str] = {"IM": "--", "FM": "-"}

@@ -1,4 +1,4 @@
-"""Test trajectories of LERE-FM and LERE-IM under FM execution (Figs. test-traj1/2)."""
+"""Test trajectories of LERE-FM and LERE-IM (the paper's R_opt) under FM execution (Figs. test-traj1/2)."""
 
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def plot_trajectory(path, data: dict[str, np.ndarray], title: str) -> None:
 def run(ctx: ReproContext) -> ExperimentOutput:
     jobs = main_jobs(ctx)
     seed = ctx.preset.seeds[0]
-    selected = {"LERE-FM": jobs[("LERE", "fm", seed)], "LERE-IM": jobs[("LERE", "im", seed)]}
+    selected = {"LERE-paper-FM": jobs[("LERE-paper", "fm", seed)], "LERE-paper-IM": jobs[("LERE-paper", "im", seed)]}
     ctx.run_jobs(list(selected.values()))
     out = ExperimentOutput(key="trajectories", title="FM-executed test trajectories of LERE-FM and LERE-IM "
                                                       "(Figs. test-traj1/2)")
@@ -47,7 +47,7 @@ def run(ctx: ReproContext) -> ExperimentOutput:
         window = min(ctx.base.scenario.se_window, data["se_mean"].shape[0])
         s_ep = float(data["se_mean"][-window:].mean())
         err = np.linalg.norm(data["q_act"] - data["q_tgt"], axis=-1)
-        rows.append([name, s_ep, paper_values.TRAJECTORY_S_EP[name], float(err.mean())])
+        rows.append([name, s_ep, paper_values.TRAJECTORY_S_EP[name.replace("-paper", "")], float(err.mean())])
         fname = f"traj_{name.replace('-', '_').lower()}.png"
         plot_trajectory(ctx.figures_dir / fname, data, f"{name} under FM execution, S_ep = {s_ep:.2f} bit/s/Hz")
         out.figures.append((f"Trajectory test of {name} under FM execution (first test seed)", f"figures/{fname}"))
