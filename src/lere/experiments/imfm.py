@@ -75,15 +75,23 @@ TEST_CHOICES: tuple[tuple[str, str, str], ...] = (
 BASELINE = ("baseline", "N_f 1200, 12 m/s cap, v0 <= 5 m/s, paper profile, displacement <= 50 m, flight state "
                         "shown, 1x training")
 """the sensitivity study's reference row: every choice at the reproduction's value"""
-# Training choices: (choice, value, learner, ScenarioConfig changes, episode factor).
-TRAINING_CHOICES: tuple[tuple[str, str, str, Mapping[str, Any], int], ...] = (
-    ("action form", "absolute target in Q", "paper", {"position_action": "absolute"}, 1),
-    ("action form", "absolute target in Q", "default", {"position_action": "absolute"}, 1),
-    ("action form", "displacement, 100 m bound", "paper", {"max_displacement": (100.0, 100.0, 30.0)}, 1),
-    ("action form", "displacement, 200 m bound", "paper", {"max_displacement": (200.0, 200.0, 60.0)}, 1),
-    ("flight state in the observation", "hidden", "paper", {"observe_flight_state": False}, 1),
-    ("IM training length", "3x", "paper", {}, 3),
+# Training choices: (choice, value, learner, ScenarioConfig changes); the longer IM training is added by
+# _training_choices when the budget has a long_factor.
+TRAINING_CHOICES: tuple[tuple[str, str, str, Mapping[str, Any]], ...] = (
+    ("action form", "absolute target in Q", "paper", {"position_action": "absolute"}),
+    ("action form", "absolute target in Q", "default", {"position_action": "absolute"}),
+    ("action form", "displacement, 100 m bound", "paper", {"max_displacement": (100.0, 100.0, 30.0)}),
+    ("action form", "displacement, 200 m bound", "paper", {"max_displacement": (200.0, 200.0, 60.0)}),
+    ("flight state in the observation", "hidden", "paper", {"observe_flight_state": False}),
 )
+
+
+def _training_choices(budget: ImfmBudget) -> list[tuple[str, str, str, Mapping[str, Any], int]]:
+    """The training choices with their episode factor: 1, and the budget's longer IM training if it has one."""
+    out = [(*t, 1) for t in TRAINING_CHOICES]
+    if budget.long_factor:
+        out.append(("IM training length", f"{budget.long_factor}x", "paper", {}, budget.long_factor))
+    return out
 _FM_TESTS = ("fm",) + tuple(c for _, _, c in TEST_CHOICES if c.startswith("fm")) + ("fm_hidden",)
 _IM_TESTS = ("im", "im_v0_0", "im_v0_15")
 _PLAIN_IM_TESTS = ("im", "fm", "fm_hidden")
@@ -239,7 +247,7 @@ def run(ctx: ReproContext) -> ExperimentOutput:
                         tests = (_IM_TESTS + _FM_TESTS) if motion == "im" else _FM_TESTS
                     main[(learner, motion, layout, seed)] = _job(ctx, budget, learner, layout, seed, motion,
                                                                  tests=tests)
-    choices = {t[:3]: t for t in TRAINING_CHOICES}
+    choices = {t[:3]: t for t in _training_choices(budget)}
     im_jobs = {key: [_job(ctx, budget, learner, first, s, "im", changes, factor) for s in seeds]
                for key, (_, _, learner, changes, factor) in choices.items()}
 

@@ -40,8 +40,8 @@ class ImfmBudget:
     """the fixed user layouts of part 1; the sensitivity study runs on the first"""
     seeds: tuple[int, ...]
     """training seeds of every variant"""
-    long_factor: int = 3
-    """the longer IM training of the sensitivity study, in multiples of the learner's episodes"""
+    long_factor: int | None = 3
+    """the longer IM training of the sensitivity study, in multiples of the learner's episodes (None: left out)"""
 
 
 @dataclass(frozen=True)
@@ -108,9 +108,11 @@ _QUICK_LEARNER = MappingProxyType({**_FAST_LEARNER, "anchor_weight": 0.1})
 
 # The IM -> FM study at the paper's T = 100 slots, 3 layouts x 3 seeds: the paper's learner (an update every slot,
 # ~3 s per episode on one core) for 200 episodes, where its test S_ep on layout 0 has levelled off (a probe: 4.44,
-# 5.72, 5.84 after 100, 150, 200 episodes), the default learner for 200 too (~2 s per episode); ~10 h of one core.
+# 5.72, 5.84 after 100, 150, 200 episodes), the default learner for 200 too (~2 s per episode); ~8 h of one core.
+# The 3x longer IM training (another 1.7 h of one core for one row) is left out of this preset.
 _IMFM_STANDARD = ImfmBudget(episodes_paper=200, episodes_default=200, episode_length=100, realizations=200,
-                            eval_realizations=500, eval_episodes=20, layouts=(0, 1, 2), seeds=(0, 1, 2))
+                            eval_realizations=500, eval_episodes=20, layouts=(0, 1, 2), seeds=(0, 1, 2),
+                            long_factor=None)
 
 PRESETS: dict[str, ReproducePreset] = {
     "smoke": ReproducePreset(
@@ -128,14 +130,15 @@ PRESETS: dict[str, ReproducePreset] = {
         imfm=ImfmBudget(episodes_paper=30, episodes_default=30, episode_length=40, realizations=64,
                         eval_realizations=200, eval_episodes=4, layouts=(0,), seeds=(0, 1))),
     # standard: every claim on 3 fixed layouts x 3 training seeds with 20 test episodes, at a main budget where the
-    # policies level off: 500 episodes of 40 slots (20 000 env steps, ~2 400 updates of the cheaper learner; a probe
-    # on layout 0 plateaued near S_ep 5.3 after ~300 episodes). Each evolution variant trains its candidates for
-    # 150 episodes, then every variant's best reward is retrained at the main budget. Sized from measured costs
-    # (~150 s of one core per main job, evaluations included) to ~4 h on 2 cores; resumable.
+    # policies level off: 300 episodes of 40 slots (12 000 env steps, ~1 300 updates of the cheaper learner; a probe
+    # on layout 0, lere_opt under FM, held S_ep 4.7-5.5 from episode 80 to 400 after a dip at 60). Each evolution
+    # variant trains its candidates for 100 episodes, then every variant's best reward is retrained at the main
+    # budget. Sized from measured costs (~110 s of one core per main job, evaluations included) to ~3.5 h on 2
+    # cores; resumable.
     "standard": ReproducePreset(
-        name="standard", episodes=500, episode_length=40, realizations=100, eval_realizations=500, seeds=(0, 1, 2),
+        name="standard", episodes=300, episode_length=40, realizations=100, eval_realizations=500, seeds=(0, 1, 2),
         eval_episodes=20, antennas=(4, 6, 8), scales=((3, 8), (4, 10), (6, 16)), flight_preset="quick",
-        lere_iterations=2, lere_candidates=2, eureka_iterations=2, eureka_candidates=2, evolution_episodes=150,
+        lere_iterations=2, lere_candidates=2, eureka_iterations=2, eureka_candidates=2, evolution_episodes=100,
         oracle_layouts=3, oracle_generations=6, oracle_static_generations=40, workers=2, layout_seeds=(0, 1, 2),
         maddpg=_FAST_LEARNER, imfm=_IMFM_STANDARD),
     "paper": ReproducePreset(
