@@ -62,7 +62,9 @@ def test_claims_table_opens_the_report_and_matches_the_stored_samples(smoke_run)
     assert md.index("## Claims of the paper") < md.index("## Discussion")
     summary = json.loads((smoke_run / "summary.json").read_text())
     claims = {c["claim"]: c for c in summary["claims"]}
-    assert len(claims) == len(summary["claims"]) == 34
+    # per reading (the paper's rewards, our loops'): highest, 3 drops, 3 gains, 2 orderings; 5 ablations, 2 counts,
+    # 2 against K-means-PPA and the one beyond the paper
+    assert len(claims) == len(summary["claims"]) == 2 * 9 + 5 + 2 + 2 + 1
     assert {c["verdict"] for c in claims.values()} <= {HOLDS, FAILS, OPEN, MISSING, NOT_CONVERGED}
     for claim in claims.values():
         assert (f"| {claim['claim']} | {claim['paper']} | {claim['ours']} | {claim['budgets']} | {claim['rule']} | "
