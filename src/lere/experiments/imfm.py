@@ -76,7 +76,8 @@ BASELINE = ("baseline", "N_f 1200, 12 m/s cap, v0 <= 5 m/s, paper profile, displ
                         "shown, 1x training")
 """the sensitivity study's reference row: every choice at the reproduction's value"""
 # Training choices: (choice, value, learner, ScenarioConfig changes); the longer IM training is added by
-# _training_choices when the budget has a long_factor.
+# _training_choices when the budget has a long_factor. It trains the absolute action form: with displacement actions
+# the IM learning curves level off within the base budget, with absolute targets they are still rising there.
 TRAINING_CHOICES: tuple[tuple[str, str, str, Mapping[str, Any]], ...] = (
     ("action form", "absolute target in Q", "paper", {"position_action": "absolute"}),
     ("action form", "absolute target in Q", "default", {"position_action": "absolute"}),
@@ -90,7 +91,8 @@ def _training_choices(budget: ImfmBudget) -> list[tuple[str, str, str, Mapping[s
     """The training choices with their episode factor: 1, and the budget's longer IM training if it has one."""
     out = [(*t, 1) for t in TRAINING_CHOICES]
     if budget.long_factor:
-        out.append(("IM training length", f"{budget.long_factor}x", "paper", {}, budget.long_factor))
+        out.append(("IM training length", f"{budget.long_factor}x, absolute target in Q", "paper",
+                    {"position_action": "absolute"}, budget.long_factor))
     return out
 _FM_TESTS = ("fm",) + tuple(c for _, _, c in TEST_CHOICES if c.startswith("fm")) + ("fm_hidden",)
 _IM_TESTS = ("im", "im_v0_0", "im_v0_15")
@@ -289,8 +291,9 @@ def run(ctx: ReproContext) -> ExperimentOutput:
         gain = None
         if key in fm_jobs:
             gain = _delta_gain([fm_results[j.key] for j in fm_jobs[key]], im_res[key], [first], seeds)
-        elif factor > 1:  # the longer IM training against the baseline-length FM training
-            gain = _delta_gain(base_fm, im_res[key], [first], seeds)
+        elif factor > 1:  # the longer IM training against the base-length FM training of the same action form
+            same_form = next(k for k in absolute if k[2] == key[2])
+            gain = _delta_gain([fm_results[j.key] for j in fm_jobs[same_form]], im_res[key], [first], seeds)
         sensitivity.append(_sensitivity_row(*key, drops[key], gain))
     conclusion = _conclusion(learners, sensitivity)
     data = {**summary(learners, sensitivity), "conclusion": conclusion}

@@ -108,11 +108,10 @@ _QUICK_LEARNER = MappingProxyType({**_FAST_LEARNER, "anchor_weight": 0.1})
 
 # The IM -> FM study at the paper's T = 100 slots, 3 layouts x 3 seeds: the paper's learner (an update every slot,
 # ~3 s per episode on one core) for 200 episodes, where its test S_ep on layout 0 has levelled off (a probe: 4.44,
-# 5.72, 5.84 after 100, 150, 200 episodes), the default learner for 200 too (~2 s per episode); ~8 h of one core.
-# The 3x longer IM training (another 1.7 h of one core for one row) is left out of this preset.
+# 5.72, 5.84 after 100, 150, 200 episodes), the default learner for 200 too (~2 s per episode), and 3x the IM
+# training for the absolute action form; ~10 h of one core.
 _IMFM_STANDARD = ImfmBudget(episodes_paper=200, episodes_default=200, episode_length=100, realizations=200,
-                            eval_realizations=500, eval_episodes=20, layouts=(0, 1, 2), seeds=(0, 1, 2),
-                            long_factor=None)
+                            eval_realizations=500, eval_episodes=20, layouts=(0, 1, 2), seeds=(0, 1, 2))
 
 PRESETS: dict[str, ReproducePreset] = {
     "smoke": ReproducePreset(
