@@ -88,8 +88,11 @@ TRAINING_CHOICES: tuple[tuple[str, str, str, Mapping[str, Any]], ...] = (
 
 
 def _training_choices(budget: ImfmBudget) -> list[tuple[str, str, str, Mapping[str, Any], int]]:
-    """The training choices with their episode factor: 1, and the budget's longer IM training if it has one."""
-    out = [(*t, 1) for t in TRAINING_CHOICES]
+    """The budget's training choices with their episode factor: 1, and the budget's longer IM training if it has
+    one."""
+    wanted = budget.training_choices
+    out = [(*t, 1) for t in TRAINING_CHOICES
+           if t[2] in budget.learners and (wanted is None or t[1] in wanted)]
     if budget.long_factor:
         out.append(("IM training length", f"{budget.long_factor}x, absolute target in Q", "paper",
                     {"position_action": "absolute"}, budget.long_factor))
@@ -236,11 +239,14 @@ def _conclusion(learners: Mapping[str, Any], sensitivity: Sequence[Mapping[str, 
 
 def run(ctx: ReproContext) -> ExperimentOutput:
     budget: ImfmBudget = ctx.preset.imfm
+    unknown = [name for name in budget.learners if name not in LEARNERS]
+    if unknown:
+        raise ValueError(f"ImfmBudget.learners: unknown learner(s) {unknown}; valid: {list(LEARNERS)}")
     layouts, seeds = budget.layouts, budget.seeds
     first = layouts[0]
     # Part 1: both learners on every layout; the paper learner's first-layout jobs carry the test-time choices.
     main: dict[tuple[str, str, int, int], TrainJob] = {}
-    for learner in LEARNERS:
+    for learner in budget.learners:
         for layout in layouts:
             for seed in seeds:
                 for motion in ("im", "fm"):
@@ -272,7 +278,7 @@ def run(ctx: ReproContext) -> ExperimentOutput:
         return [res[(learner, motion, layout, s)] for layout in which for s in seeds]
 
     learners = {name: _learner_summary(budget, name, layouts, seeds, group(name, "im", layouts),
-                                       group(name, "fm", layouts)) for name in LEARNERS}
+                                       group(name, "fm", layouts)) for name in budget.learners}
     base_im, base_fm = group("paper", "im", [first]), group("paper", "fm", [first])
     sensitivity = [_sensitivity_row(*BASELINE, "paper", _delta_drop(base_im, [first], seeds),
                                     _delta_gain(base_fm, base_im, [first], seeds))]
@@ -300,9 +306,10 @@ def run(ctx: ReproContext) -> ExperimentOutput:
     atomic_write_json(ctx.out / "imfm" / "summary.json", data)
     out = ExperimentOutput(key="imfm", title="Beyond the paper: why IM-trained policies do or do not drop under FM "
                                              "execution (the IM -> FM study)")
-    out.tables += [_learner_table(learners), _mechanism_table(res, layouts, seeds), _sensitivity_table(sensitivity)]
+    out.tables += [_learner_table(learners), _mechanism_table(res, budget.learners, layouts, seeds),
+                   _sensitivity_table(sensitivity)]
     choice_curves = {f"{c} = {v} ({learner})": im_res[(c, v, learner)] for c, v, learner in choices}
-    out.figures += _figures(ctx, res, layouts, seeds, choice_curves, sensitivity)
+    out.figures += _figures(ctx, res, budget.learners, layouts, seeds, choice_curves, sensitivity)
     out.notes += conclusion
     out.notes.append(f"Budgets: paper learner {budget.episodes_paper} episodes, default learner "
                      f"{budget.episodes_default}, T = {budget.episode_length} slots, {len(layouts)} layout(s) x "
@@ -336,9 +343,9 @@ def _learner_table(learners: Mapping[str, Any]) -> Table:
                  rows=rows)
 
 
-def _mechanism_table(res, layouts, seeds) -> Table:
+def _mechanism_table(res, learners, layouts, seeds) -> Table:
     rows = []
-    for learner in LEARNERS:
+    for learner in learners:
         for motion in ("im", "fm"):
             runs = [res[(learner, motion, layout, s)] for layout in layouts for s in seeds]
             mech = _mechanism(runs)
@@ -367,12 +374,12 @@ def _sensitivity_table(sensitivity: Sequence[Mapping[str, Any]]) -> Table:
                  columns=["choice", "value", "learner", "Delta_drop", "Delta_drop vs paper", "Delta_gain"], rows=rows)
 
 
-def _figures(ctx: ReproContext, res, layouts, seeds, choice_curves, sensitivity) -> list[tuple[str, str]]:
+def _figures(ctx: ReproContext, res, learners, layouts, seeds, choice_curves, sensitivity) -> list[tuple[str, str]]:
     folder = ctx.out / "imfm"
     folder.mkdir(parents=True, exist_ok=True)
     colors = {"im": "#c44e52", "fm": "#4c72b0"}
-    with figure(ncols=len(LEARNERS), width=10.0, height=3.8, squeeze=False) as (fig, axes):
-        for ax, learner in zip(axes[0], LEARNERS):
+    with figure(ncols=len(learners), width=10.0, height=3.8, squeeze=False) as (fig, axes):
+        for ax, learner in zip(axes[0], learners):
             for motion in ("im", "fm"):
                 runs = [res[(learner, motion, layout, s)] for layout in layouts for s in seeds]
                 episodes, curves = _curves(runs)
@@ -382,8 +389,8 @@ def _figures(ctx: ReproContext, res, layouts, seeds, choice_curves, sensitivity)
             ax.set(title=f"{learner} learner", xlabel="training episode", ylabel="test S_ep [bit/s/Hz]")
             ax.legend(loc="lower right")
         save_figure(fig, folder / "learning_curves.png")
-    with figure(ncols=3, nrows=len(LEARNERS), width=12.0, height=3.4 * len(LEARNERS), squeeze=False) as (fig, axes):
-        for row, learner in zip(axes, LEARNERS):
+    with figure(ncols=3, nrows=len(learners), width=12.0, height=3.4 * len(learners), squeeze=False) as (fig, axes):
+        for row, learner in zip(axes, learners):
             for motion in ("im", "fm"):
                 runs = [res[(learner, motion, layout, s)] for layout in layouts for s in seeds]
                 mech = _mechanism(runs)

@@ -24,7 +24,7 @@ from lere.experiments import (ablation, antennas, convergence, cross_eval, effic
 from lere.experiments.claims import compute_claims, flight_trend_counts, weak_policies
 from lere.experiments.core import ExperimentOutput, ReproContext
 from lere.experiments.layouts import EPISODE_FOLDER, LAYOUT_FREE, READINGS, layout_folder, pool, reading_config
-from lere.experiments.presets import get_preset
+from lere.experiments.presets import ReproducePreset, get_preset
 from lere.experiments.report import environment_info, write_report
 from lere.io import atomic_write_json
 from lere.jobs import check_backend
@@ -114,10 +114,11 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str,
 
 
 def _preset_dict(budget) -> dict:
-    """The preset as TOML-friendly data (tuples of pairs become lists of lists)."""
+    """The preset as TOML-friendly data (tuples of pairs become lists of lists; TOML has no None, so an unset
+    option is left out)."""
     def plain(val):
         if dataclasses.is_dataclass(val):
-            return {k: plain(v) for k, v in dataclasses.asdict(val).items()}
+            return {k: plain(v) for k, v in dataclasses.asdict(val).items() if v is not None}
         if isinstance(val, tuple):
             return [list(v) if isinstance(v, tuple) else v for v in val]
         return dict(val) if isinstance(val, Mapping) else val
@@ -150,12 +151,14 @@ def _save_if_changed(output: ExperimentOutput, path: Path) -> None:
         output.save(path)
 
 
-def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: Sequence[str] | None = None,
+def reproduce(preset: str | ReproducePreset = "quick", out: Path | str = "reproduce-quick",
+              only: Sequence[str] | None = None,
               config: LereConfig | None = None, seed: int = 0, progress: bool = True,
               force: bool = False, backend: str = "local", address: str = "",
               workers: int | None = None, ue_layout: str = "fixed",
               layout_seeds: Sequence[int] | None = None) -> dict[str, ExperimentOutput]:
-    """Run the selected experiments (all by default) under ``preset`` and write ``report.md``/``.html``.
+    """Run the selected experiments (all by default) under ``preset`` (a preset's name, or a
+    :class:`ReproducePreset` for a budget of one's own) and write ``report.md``/``.html``.
 
     ``ue_layout="fixed"`` (the paper's reading) runs every experiment but the flight study once per user layout
     of ``layout_seeds`` (default: the preset's), each in ``out/layout_<seed>/`` with its own report, pools them in
@@ -170,7 +173,9 @@ def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: 
     check_backend(backend)
     if ue_layout not in READINGS:
         raise ValueError(f"ue_layout must be one of {list(READINGS)}, got {ue_layout!r}")
-    budget = get_preset(preset)
+    own_budget = isinstance(preset, ReproducePreset)
+    budget = preset if own_budget else get_preset(preset)
+    preset = budget.name
     if workers is not None:
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
@@ -189,7 +194,8 @@ def reproduce(preset: str = "quick", out: Path | str = "reproduce-quick", only: 
 
         openai_api_key(base.evolution)  # no key for the evolution runs: say so before hours of other experiments
     out = Path(out)
-    stamp = {"preset": preset, "seed": seed, "config": config_to_dict(base), "ue_layout": ue_layout,
+    # a budget of one's own is stamped whole: another budget under the same name is another reproduction
+    stamp = {"preset": _preset_dict(budget) if own_budget else preset, "seed": seed, "config": config_to_dict(base), "ue_layout": ue_layout,
              "layout_seeds": list(layouts) if ue_layout == "fixed" else []}
     stamp_path = out / "reproduce.json"
     if stamp_path.is_file() and not force:
