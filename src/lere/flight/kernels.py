@@ -50,6 +50,55 @@ def _wrap(a: float) -> float:
     return math.pi - ((math.pi - a) % two_pi)
 
 
+@njit(inline="always", **_JIT)
+def _controller(qx, qy, qz, vx, vy, vz, phi, th, psi, sps, cps, wx, wy, wz, tgx, tgy, tgz, tpsi, p):
+    """Cascaded controller, Eqs. (pos_vel_error), (att_rate_ctrl), (allocation): the motor commands
+    (u1, u2, u3, u4) of one UAV, given ``sps``, ``cps`` = sin, cos of its yaw ``psi``.
+
+    The twin of :func:`lere.flight.reference.controller` (a new control law is this function and that one).
+    """
+    # --- Eq. (pos_vel_error) with the speed caps of docs/design.md ---
+    cvx = p[_KPX] * (tgx - qx)
+    cvy = p[_KPY] * (tgy - qy)
+    cvz = p[_KPZ] * (tgz - qz)
+    nxy = math.sqrt(cvx * cvx + cvy * cvy)
+    if nxy > p[_VXY]:
+        s = p[_VXY] / nxy
+        cvx *= s
+        cvy *= s
+    cvz = min(max(cvz, -p[_VDN]), p[_VUP])
+    ex = p[_KVX] * (cvx - vx)
+    ey = p[_KVY] * (cvy - vy)
+    ez = cvz - vz
+    # [phi_d, theta_d] = T_map R_psi K_vel,xy e_v,xy
+    tilt = p[_TILT]
+    phi_d = sps * ex - cps * ey
+    th_d = cps * ex + sps * ey
+    if p[_TILT_NORM] > 0.5:
+        nt = math.sqrt(phi_d * phi_d + th_d * th_d)
+        if nt > tilt:
+            s = tilt / nt
+            phi_d *= s
+            th_d *= s
+    else:
+        phi_d = min(max(phi_d, -tilt), tilt)
+        th_d = min(max(th_d, -tilt), tilt)
+    u_th = p[_UFF] + p[_KVZ] * ez
+    # --- Eq. (att_rate_ctrl), the body-rate command clipped to the rate limits ---
+    wdx = min(max(p[_KLE0] * (phi_d - phi), -p[_RATE0]), p[_RATE0])
+    wdy = min(max(p[_KLE1] * (th_d - th), -p[_RATE1]), p[_RATE1])
+    wdz = min(max(p[_KLE2] * _wrap(tpsi - psi), -p[_RATE2]), p[_RATE2])
+    cx = p[_KLAR0] * (wdx - wx)
+    cy = p[_KLAR1] * (wdy - wy)
+    cz = p[_KLAR2] * (wdz - wz)
+    # --- Eq. (allocation): u = clip(u_th 1 + M_mix c, 0, 1) ---
+    u1 = min(max(u_th - cx - cz, 0.0), 1.0)
+    u2 = min(max(u_th + cx - cz, 0.0), 1.0)
+    u3 = min(max(u_th - cy + cz, 0.0), 1.0)
+    u4 = min(max(u_th + cy + cz, 0.0), 1.0)
+    return u1, u2, u3, u4
+
+
 # inlined in numba's IR, so LLVM sees (and, under fastmath, optimises) the same code as four written-out copies:
 # the results stay bit-identical to them
 @njit(inline="always", **_JIT)
@@ -138,45 +187,8 @@ def fm_kernel(x, rotor, q_tgt, psi_tgt, d_v, d_w, p, n_steps, h, record, traj, s
         st0, ct0 = math.sin(th), math.cos(th)
         sps, cps = math.sin(psi), math.cos(psi)
         for r in range(n_steps):
-            # --- Eq. (pos_vel_error) with the speed caps of docs/design.md ---
-            cvx = p[_KPX] * (tgx - qx)
-            cvy = p[_KPY] * (tgy - qy)
-            cvz = p[_KPZ] * (tgz - qz)
-            nxy = math.sqrt(cvx * cvx + cvy * cvy)
-            if nxy > p[_VXY]:
-                s = p[_VXY] / nxy
-                cvx *= s
-                cvy *= s
-            cvz = min(max(cvz, -p[_VDN]), p[_VUP])
-            ex = p[_KVX] * (cvx - vx)
-            ey = p[_KVY] * (cvy - vy)
-            ez = cvz - vz
-            # [phi_d, theta_d] = T_map R_psi K_vel,xy e_v,xy
-            tilt = p[_TILT]
-            phi_d = sps * ex - cps * ey
-            th_d = cps * ex + sps * ey
-            if p[_TILT_NORM] > 0.5:
-                nt = math.sqrt(phi_d * phi_d + th_d * th_d)
-                if nt > tilt:
-                    s = tilt / nt
-                    phi_d *= s
-                    th_d *= s
-            else:
-                phi_d = min(max(phi_d, -tilt), tilt)
-                th_d = min(max(th_d, -tilt), tilt)
-            u_th = p[_UFF] + p[_KVZ] * ez
-            # --- Eq. (att_rate_ctrl), the body-rate command clipped to the rate limits ---
-            wdx = min(max(p[_KLE0] * (phi_d - phi), -p[_RATE0]), p[_RATE0])
-            wdy = min(max(p[_KLE1] * (th_d - th), -p[_RATE1]), p[_RATE1])
-            wdz = min(max(p[_KLE2] * _wrap(tpsi - psi), -p[_RATE2]), p[_RATE2])
-            cx = p[_KLAR0] * (wdx - wx)
-            cy = p[_KLAR1] * (wdy - wy)
-            cz = p[_KLAR2] * (wdz - wz)
-            # --- Eq. (allocation): u = clip(u_th 1 + M_mix c, 0, 1) ---
-            u1 = min(max(u_th - cx - cz, 0.0), 1.0)
-            u2 = min(max(u_th + cx - cz, 0.0), 1.0)
-            u3 = min(max(u_th - cy + cz, 0.0), 1.0)
-            u4 = min(max(u_th + cy + cz, 0.0), 1.0)
+            u1, u2, u3, u4 = _controller(qx, qy, qz, vx, vy, vz, phi, th, psi, sps, cps, wx, wy, wz,
+                                         tgx, tgy, tgz, tpsi, p)
             # --- Eqs. (motor_ode), (rk4speed): RK4 with u held ---
             n1 = _rotor_rk4(u1, r1, cw, wb, inv_tm, h, hh, h6)
             n2 = _rotor_rk4(u2, r2, cw, wb, inv_tm, h, hh, h6)
