@@ -43,8 +43,10 @@ from pettingzoo import ParallelEnv
 
 from lere.config import ScenarioConfig
 from lere.env.actions import check_actions, check_agent_action, map_position, map_power
-from lere.env.observation import boundary_distances, build_observations, observation_dim, ue_order
+from lere.env.initial_state import fixed_ue_layout, initial_state
+from lere.env.observation import build_observations, observation_dim, ue_order
 from lere.env.reset_options import parse_reset_options
+from lere.env.slot_record import slot_record
 from lere.flight import QuadState, execute_fm, execute_im
 from lere.radio import channel_statistics, downlink_terms
 from lere.record import EpisodeRecord, StepRecord
@@ -55,22 +57,11 @@ __all__ = ["UavCellFreeEnv", "MOTIONS", "fixed_ue_layout", "step_info"]
 MOTIONS = ("fm", "im")
 """execution models: finite-horizon flight (FM, Algorithm 1) or ideal motion (IM, q_act = q_tgt)"""
 
-_PLACEMENT_TRIES = 10_000
-_TINY = 1e-9
-_LAYOUT_STREAM = 0x1A70  # keeps the fixed layout's stream apart from any episode seed's
-
-
 def step_info(record: StepRecord, breakdown: Any) -> dict[str, Any]:
     """The ``info`` of ``step_arrays``: the ``record``, its ``reward_terms`` (the reward's breakdown),
     ``S_dl`` (the slot's mean SE), ``per`` and ``position_error`` (M,)."""
     return {"record": record, "reward_terms": breakdown, "S_dl": record.se_mean, "per": record.per,
             "position_error": record.position_error}
-
-
-def fixed_ue_layout(config: ScenarioConfig) -> np.ndarray:
-    """The UE positions (K,2) of ``ue_layout = "fixed"``: uniform in the area, drawn from ``layout_seed`` alone."""
-    rng = np.random.default_rng(np.random.SeedSequence([config.layout_seed, _LAYOUT_STREAM]))
-    return rng.uniform(0.0, config.area_size, size=(config.n_ues, 2))
 
 
 class UavCellFreeEnv(ParallelEnv):
@@ -252,22 +243,11 @@ class UavCellFreeEnv(ParallelEnv):
         self.ue_positions = np.column_stack([ue_xy, np.full(k, self._ue_z)])
         self.ue_positions.setflags(write=False)
 
-        q0 = fixed["uav_positions"] if "uav_positions" in fixed else self._draw_positions(init_rng)
-        speed = init_rng.uniform(0.0, self.config.max_initial_speed, size=m)
-        heading = init_rng.uniform(-np.pi, np.pi, size=m)
-        yaw = init_rng.uniform(-np.pi, np.pi, size=m)
-        v0 = fixed.get("uav_velocities")
-        if v0 is None:
-            v0 = np.column_stack([speed * np.cos(heading), speed * np.sin(heading), np.zeros(m)])
-        x = np.zeros((m, 12))
-        x[:, 0:3] = q0
-        x[:, 3:6] = v0
-        x[:, 8] = yaw
-        self._state = QuadState(x, np.full((m, 4), self.config.flight.hover_rotor_speed))
+        self._state = initial_state(self.config, init_rng, fixed.get("uav_positions"), fixed.get("uav_velocities"))
 
         # Observation at reset: channel statistics at the initial positions, uniform power.
         self._rho = np.full((m, k), 1.0 / k)
-        return q0
+        return self._state.position
 
     def _first_observation(self, stats: Any) -> np.ndarray:
         """Reset after the radio: the observations (M,O) at the initial positions, a fresh episode's counters."""
@@ -305,7 +285,7 @@ class UavCellFreeEnv(ParallelEnv):
         q_start, v_start, q_tgt, rho = self._slot
         self._state = state
         terms = downlink_terms(stats, rho)
-        record = self._record(q_start, v_start, q_tgt, rho, stats, terms)
+        record = slot_record(cfg, self._t, state, q_start, v_start, q_tgt, rho, self.ue_positions, stats, terms)
         self._rho = rho
         self._beta = record.beta
         self._obs = self._observe(stats.beta, terms.total_interference, terms.se)
@@ -379,48 +359,6 @@ class UavCellFreeEnv(ParallelEnv):
         self._ue_order.setflags(write=False)
         return build_observations(self.config, self._state.x, self._rho, self.ue_positions, beta,
                                   total_interference, se, self.config.radio.noise_power, self._ue_order)
-
-    def _record(self, q_start: np.ndarray, v_start: np.ndarray, q_tgt: np.ndarray, rho: np.ndarray,
-                stats: Any, terms: Any) -> StepRecord:
-        cfg = self.config
-        q_act = self._state.position
-        v = self._state.velocity
-        error = np.linalg.norm(q_act - q_tgt, axis=1)
-        move = q_tgt - q_start
-        displacement = np.linalg.norm(move, axis=1)
-        start_speed = np.linalg.norm(v_start, axis=1)
-        # cos of the angle between the initial velocity and the commanded direction; 1 when either is ~0.
-        both = (start_speed > _TINY) & (displacement > _TINY)
-        dot = np.einsum("ij,ij->i", v_start, move)
-        cos_theta = np.where(both, dot / np.where(both, start_speed * displacement, 1.0), 1.0)
-        diff = q_act[:, None, :] - q_act[None, :, :]
-        pair = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
-        np.fill_diagonal(pair, np.inf)
-        return StepRecord(
-            t=self._t, n_slots=cfg.episode_length, q_start=q_start, v_start=v_start, q_tgt=q_tgt, q_act=q_act,
-            v=v, attitude=self._state.attitude, omega=self._state.omega, position_error=error,
-            displacement=displacement, per=error / np.maximum(displacement, cfg.per_min_displacement),
-            speed=np.linalg.norm(v, axis=1), start_speed=start_speed, cos_theta_v=np.clip(cos_theta, -1.0, 1.0),
-            ue_pos=self.ue_positions, distance=stats.distance, beta=stats.beta, kappa=stats.kappa,
-            p_los=stats.p_los, se=terms.se, sinr=terms.sinr, signal=terms.signal, interference=terms.interference,
-            total_interference=terms.total_interference, noise_power=cfg.radio.noise_power, rho=rho,
-            p_dl=rho * cfg.radio.max_power, tx_power=terms.tx_power,
-            boundary_distance=boundary_distances(q_act, self._low, self._high), pair_distance=pair,
-            region_low=self._low, region_high=self._high, d_min=cfg.min_separation,
-            max_speed=cfg.flight.max_speed_xy, se_mean=float(np.mean(terms.se)))
-
-    def _draw_positions(self, rng: np.random.Generator) -> np.ndarray:
-        """Uniform positions in Q, redrawn until every pair is at least d_min apart."""
-        m = self.config.n_uavs
-        d_min = self.config.min_separation
-        for _ in range(_PLACEMENT_TRIES):
-            q0 = rng.uniform(self._low, self._high, size=(m, 3))
-            diff = q0[:, None, :] - q0[None, :, :]
-            dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff)) + np.diag(np.full(m, np.inf))
-            if dist.min() >= d_min:
-                return q0
-        raise ValueError(f"could not place {m} UAVs in Q at least min_separation = {d_min} m apart in "
-                         f"{_PLACEMENT_TRIES} draws; enlarge Q or lower min_separation")
 
     def _check_agent_action(self, agent: str, action: Any) -> np.ndarray:
         return check_agent_action(agent, action, self.action_dim)
