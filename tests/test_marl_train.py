@@ -12,6 +12,7 @@ import torch
 from lere.baselines import make_policy
 from lere.cli import main
 from lere.config import LereConfig, config_to_dict, load_config
+from lere.env import ENV_VERSION
 from lere.marl import TRAIN_PRESETS, apply_preset, evaluate, load_run, train
 from lere.rewards import NAMED_REWARDS, get_reward
 
@@ -288,13 +289,32 @@ def test_cli_bad_input(tmp_path, capsys):
     assert "unknown policy" in capsys.readouterr().err
 
 
-def test_a_run_stored_before_the_altitude_search_loads_with_its_fixed_altitude(tmp_path, reference_run):
-    # A field added later must not take its new default when an older run is loaded: the run would
-    # silently act with another prior than the one it was trained with.
+def test_a_run_records_its_env_version_and_one_of_another_version_is_refused_naming_both(tmp_path, reference_run):
+    # a policy is trained for one observation and action layout: loaded into another it would silently act on
+    # features it never saw, so the loader names the version it found and the one this lere builds
+    meta = json.loads((reference_run.run_dir / "run.json").read_text())
+    assert meta["env_version"] == ENV_VERSION
     old = tmp_path / "old"
     shutil.copytree(reference_run.run_dir, old)
+    (old / "run.json").write_text(json.dumps({**meta, "env_version": ENV_VERSION - 1}))
+    with pytest.raises(ValueError, match=f"env version {ENV_VERSION - 1}, this lere builds env version {ENV_VERSION}"):
+        load_run(old)
+    with pytest.raises(ValueError, match="env version"):
+        train(None, motion="fm", seed=meta["seed"], out=old, resume=True, progress=False)
+
+
+def test_a_run_from_before_the_version_record_loads_when_its_config_dates_it_after_the_last_layout_change(
+        tmp_path, reference_run):
+    # runs written before run.json held env_version: one with [maddpg] prior_altitudes (added after the last layout
+    # change) is of version 3; an older one is refused, where it once loaded silently with prior_altitudes = 1
+    meta = json.loads((reference_run.run_dir / "run.json").read_text())
+    del meta["env_version"]
+    old = tmp_path / "old"
+    shutil.copytree(reference_run.run_dir, old)
+    (old / "run.json").write_text(json.dumps(meta))
+    assert load_run(old)[0] == load_run(reference_run.run_dir)[0]
     text = (old / "config.toml").read_text()
     assert "prior_altitudes = 7" in text
     (old / "config.toml").write_text(text.replace("prior_altitudes = 7\n", ""))
-    assert load_run(old)[0].maddpg.prior_altitudes == 1
-    assert load_run(reference_run.run_dir)[0].maddpg.prior_altitudes == 7
+    with pytest.raises(ValueError, match=f"env version unknown .*this lere builds env version {ENV_VERSION}"):
+        load_run(old)

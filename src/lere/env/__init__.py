@@ -18,9 +18,9 @@ The env is physics and radio: ``step_record`` returns the observations and the s
 
 from lere.env.observation import observation_dim, observation_layout
 from lere.env.policy import Policy
-from lere.env.uav_env import MOTIONS, UavCellFreeEnv
+from lere.env.uav_env import ENV_VERSION, MOTIONS, UavCellFreeEnv
 from lere.env.vec_env import UavCellFreeVecEnv
 from lere.record import EpisodeRecord, StepRecord
 
-__all__ = ["UavCellFreeEnv", "UavCellFreeVecEnv", "StepRecord", "EpisodeRecord", "Policy", "MOTIONS",
-           "observation_layout", "observation_dim"]
+__all__ = ["UavCellFreeEnv", "UavCellFreeVecEnv", "StepRecord", "EpisodeRecord", "Policy", "ENV_VERSION",
+           "MOTIONS", "observation_layout", "observation_dim"]

@@ -1,36 +1,110 @@
-"""The multi-UAV cell-free massive MIMO deployment task as a PettingZoo ``ParallelEnv`` (Section VI-A).
+"""``uav_cellfree``: the multi-UAV cell-free massive MIMO deployment task, a PettingZoo ``ParallelEnv`` (Section VI-A).
 
-One slot: every agent's action is mapped to a target position and a power allocation
-(:mod:`lere.env.actions`), the UAVs execute their targets (FM: Algorithm 1 over T_f; IM: hovering at
-the target), the channel statistics and the UatF downlink terms are computed at the realized
-positions, the step record (:class:`lere.record.StepRecord`) is filled and the next observations
-(:mod:`lere.env.observation`) are built: that is :meth:`UavCellFreeEnv.step_record`, physics and radio
-only. The reward, a pure function of the step record, is applied on top of it: by the PettingZoo face
-(``step`` / ``step_arrays`` score the record with the env's ``reward``) or by the caller
-(:mod:`lere.marl.rollout` scores with the reward it is given). Episodes end by truncation after T slots.
+M UAVs carry the access points of a cell-free massive MIMO network and serve K ground UEs in the downlink. In every
+slot each UAV names a target position in the region Q and a downlink power share per UE, flies there (motion
+``"fm"``: Algorithm 1, the cascaded controller and rigid-body dynamics over T_f; ``"im"``: put hovering at the
+target), and the slot's spectral efficiencies are computed at the positions reached::
 
-Randomness: one ``numpy.random.SeedSequence`` per env, rebuilt from the seed in ``reset``; each
-episode spawns a child that spawns four independent streams (UEs, initial UAV state, flight
-disturbances, radio Monte Carlo), so IM and FM runs with the same seed see the same UEs, the same
-initial states and common radio random numbers. ``reset(seed=None)`` continues with the next
-episode of the current sequence (a fresh OS-entropy sequence on the very first reset).
+    from lere.env import UavCellFreeEnv
+    env = UavCellFreeEnv(motion="fm")
+    observations, infos = env.reset(seed=0)
+    while env.agents:
+        actions = {a: env.action_space(a).sample() for a in env.agents}
+        observations, rewards, terminations, truncations, infos = env.step(actions)
 
-Initial state (docs/design.md "Environment"): positions uniform in Q, redrawn by rejection until all
-pairs are at least d_min apart; horizontal velocity in a uniform random direction with speed
-U(0, max_initial_speed) (a horizontal transit: vertical speeds above the climb/descent caps would
-be unphysical); level attitude with uniform random yaw, zero body rates; rotors at hover speed.
-UEs uniform in the area at ``radio.ue_height``, fixed within an episode. With
-``ScenarioConfig.ue_layout = "fixed"`` every episode uses the one layout :func:`fixed_ue_layout` draws
-from ``layout_seed`` (the paper's reading: one user configuration, episodes differ in the initial UAV
-states and the radio draws); the other streams are the same as with ``"episode"``.
+==================  ================================================================================================
+Version             ``ENV_VERSION`` = 3 (``metadata["name"]`` = ``"uav_cellfree_v3"``); history below
+API                 parallel (``reset`` / ``step``, dicts keyed by agent); arrays for trainers (``reset_arrays`` /
+                    ``step_arrays`` / ``step_record``, agents on axis 0); E episodes at once: ``UavCellFreeVecEnv``
+Agents              ``uav_0`` ... ``uav_{M-1}``, M = ``config.n_uavs`` (default 4); all act in every slot
+Action space        ``Box(-1, 1, (3 + K,), float32)``, K = ``config.n_ues`` (default 10: 13 entries)
+Observation space   ``Box(-inf, inf, (O,), float32)``, O = 18 + 7K + 4(M-1) (default 100); features scaled to O(1)
+State               ``state()``: the M observations concatenated, (M O,) (Section VI-B's xi)
+Episode             T = ``config.episode_length`` slots (default 100), then every agent is truncated; no termination
+==================  ================================================================================================
 
-Action layout: ``[a_q (3), a_rho (K)]`` per agent; entry j of agent m's ``a_rho`` is for UE
-``env.ue_order[m, j]`` (strongest channel first by default, the order of the observation's per-UE
-blocks; see :mod:`lere.env.observation`).
+Actions
+-------
+Agent m's action is ``[a_q (3), a_rho (K)]`` (:mod:`lere.env.actions`). ``a_q`` names the target:
+``position_action = "displacement"`` (default) moves from the realized position, ``q_tgt = clip(q_act + a_q dq_max,
+Q)`` with ``dq_max = max_displacement`` (50, 50, 15) m; ``"absolute"`` names a point, ``q_tgt = Q_low + (a_q + 1) / 2
+(Q_high - Q_low)``. Entry j of ``a_rho`` is for UE ``env.ue_order[m, j]`` (strongest large-scale gain first with
+``ue_order = "gain"``, the default; UE index order with ``"index"``), and ``rho_mk = sigmoid(c a_mk) / max(1,
+sum_k sigmoid(c a_mk))``, ``c = power_action_gain`` (5), so each UAV's shares sum to at most 1. Entries outside
+[-1, 1] are clipped (exploration noise is the policy's business); NaN/inf, a wrong shape and (dict API) a missing or
+unknown agent key raise ``ValueError`` naming the agent.
 
-Action handling: actions are clipped to [-1, 1] (out-of-range values are a policy's business, e.g.
-exploration noise); NaN/inf entries, wrong shapes and (dict API) missing or unknown agent keys raise
-``ValueError`` naming the agent.
+Observations
+------------
+Agent m's vector, block by block (``lere.env.observation.observation_layout(config)`` gives the slices; how each
+block is normalised and ordered is in :mod:`lere.env.observation`). Everything is as at the end of the previous
+slot; at reset, the initial state with the channel statistics at the initial positions and uniform power 1/K.
+
+===================  =====================  ============  ==========================================================
+block                indices                M=4, K=10     content
+===================  =====================  ============  ==========================================================
+``boundary``         0:6                    0:6           signed distances of q_m to the six faces of Q / extent of Q
+``position``         6:9                    6:9           (q_m - Q_low) / (Q_high - Q_low)
+``velocity``         9:12                   9:12          v_m / max_speed_xy
+``attitude``         12:15                  12:15         roll, pitch, yaw wrapped to [-pi, pi), / pi
+``omega``            15:18                  15:18         body rates / pi
+``last_rho``         18:18+K                18:28         K rho_mk of the previous slot, per UE
+``ue_rel``           18+K:18+4K             28:58         (u_k - q_m) / (ax, ay, z_max), (dx, dy, dz) per UE
+``ue_gain``          18+4K:18+5K            58:68         (10 log10 beta_mk + 100) / 20, per UE
+``ue_interference``  18+5K:18+6K            68:78         log10(1 + I_k / sigma^2) / 5, per UE
+``ue_se``            18+6K:18+7K            78:88         S_k / 5, per UE
+``nbr_rel``          18+7K:15+7K+3M         88:97         (q_i - q_m) / (ax, ay, z_max) per other UAV, ascending i
+``nbr_overlap``      15+7K+3M:O             97:100        service-share overlap with each other UAV, in [0, 1]
+===================  =====================  ============  ==========================================================
+
+The per-UE blocks list the UEs in the agent's own order ``env.ue_order[m]``, the order of its power action. With
+``observe_flight_state = False`` velocity, roll, pitch and body rates read 0 (the layout is unchanged).
+
+Rewards
+-------
+``step`` / ``step_arrays`` score each slot's :class:`lere.record.StepRecord` with the env's ``reward`` (one value per
+agent, ``reward.evaluate(record).total``); ``step_record`` returns the record unscored, for callers that score it
+themselves (:mod:`lere.marl.rollout`). ``episode_metrics()`` gives S_ep (mean SE over the last ``se_window`` slots)
+and PER_ep.
+
+Starting state
+--------------
+UAVs uniform in Q, at least ``min_separation`` apart, flying horizontally at U(0, ``max_initial_speed``) in a random
+direction, level, with random yaw, rotors at hover speed (:mod:`lere.env.initial_state`); UEs uniform in the area at
+``radio.ue_height``, a new layout every episode, or with ``ue_layout = "fixed"`` the one layout
+:func:`fixed_ue_layout` draws from ``layout_seed``. ``reset(options=...)`` may fix ``ue_positions`` (K,2),
+``uav_positions`` (M,3) and ``uav_velocities`` (M,3).
+
+Randomness: one ``numpy.random.SeedSequence`` per env, rebuilt from the seed in ``reset``; each episode spawns a
+child that spawns four independent streams (UEs, initial UAV state, flight disturbances, radio Monte Carlo), so IM
+and FM runs with the same seed see the same UEs, the same initial states and common radio random numbers.
+``reset(seed=None)`` continues with the next episode of the current sequence (a fresh OS-entropy sequence on the
+very first reset).
+
+Arguments
+---------
+``UavCellFreeEnv(config=None, motion="fm", reward=None, realizations=None, keep_records=False)``
+
+- ``config``: a ``ScenarioConfig`` (``ScenarioConfig()`` when None): M, K, the area and Q, T, the action mapping,
+  the UE order and layout, the flight (``config.flight``) and radio (``config.radio``) parameters.
+- ``motion``: ``"fm"`` (flight execution over T_f) or ``"im"`` (ideal motion).
+- ``reward``: an object with ``evaluate(record: StepRecord) -> RewardBreakdown`` (``.total`` (M,)) that ``step`` /
+  ``step_arrays`` score each slot with; None: ``lere.rewards.get_reward("lere_opt")``.
+- ``realizations``: Monte Carlo channel realizations per slot (None: ``config.radio.realizations``; evaluation
+  passes ``config.radio.eval_realizations``).
+- ``keep_records``: keep the episode's step records for :meth:`UavCellFreeEnv.episode_record`.
+
+Version history
+---------------
+``ENV_VERSION`` counts the layouts of what a policy reads and writes: it is bumped whenever the observation or the
+action layout changes. A training run records it in ``run.json``, and loading a run of another version fails naming
+both (:func:`lere.marl.rundir.load_run_config`). Options whose defaults keep the layout do not bump it; a run's
+``config.toml`` records them.
+
+- 3 (commit 833a792): the per-UE blocks and the power action in each agent's own UE order, strongest channel
+  first. Since then, without a bump: the options ``observe_flight_state`` and ``position_action``.
+- 2 (commit 94ffa44): the attitude wrapped to [-pi, pi) before the division by pi.
+- 1 (commit 1c362bb): the first layout, the per-UE blocks and the power action in UE index order.
 """
 
 from __future__ import annotations
@@ -52,7 +126,10 @@ from lere.radio import channel_statistics, downlink_terms
 from lere.record import EpisodeRecord, StepRecord
 from lere.rewards import get_reward, score_step
 
-__all__ = ["UavCellFreeEnv", "MOTIONS", "fixed_ue_layout", "step_info"]
+__all__ = ["UavCellFreeEnv", "ENV_VERSION", "MOTIONS", "fixed_ue_layout", "step_info"]
+
+ENV_VERSION = 3
+"""the layout of the observation and the action (the module docstring's version history); bump it when either changes"""
 
 MOTIONS = ("fm", "im")
 """execution models: finite-horizon flight (FM, Algorithm 1) or ideal motion (IM, q_act = q_tgt)"""
@@ -67,19 +144,10 @@ def step_info(record: StepRecord, breakdown: Any) -> dict[str, Any]:
 class UavCellFreeEnv(ParallelEnv):
     """M UAV access points serving K ground UEs; agents ``uav_0..uav_{M-1}``, T slots per episode.
 
-    Parameters
-    ----------
-    config: the scenario (``ScenarioConfig()`` when None).
-    motion: ``"fm"`` (flight execution over T_f) or ``"im"`` (ideal motion).
-    reward: an object with ``evaluate(record: StepRecord) -> RewardBreakdown`` (``.total`` (M,)) that
-        ``step`` / ``step_arrays`` score each slot with; None uses ``lere.rewards.get_reward("lere_opt")``.
-        :meth:`step_record` does not use it.
-    realizations: Monte Carlo channel realizations per slot (``config.radio.realizations`` when None;
-        evaluation passes ``config.radio.eval_realizations``).
-    keep_records: keep every step record of the current episode for :meth:`episode_record`.
+    The spaces, the arguments and the version history are the module's docstring.
     """
 
-    metadata = {"name": "uav_cellfree_v0", "render_modes": [], "is_parallelizable": True}
+    metadata = {"name": f"uav_cellfree_v{ENV_VERSION}", "render_modes": [], "is_parallelizable": True}
 
     def __init__(self, config: ScenarioConfig | None = None, motion: str = "fm", reward: Any = None,
                  realizations: int | None = None, keep_records: bool = False) -> None:

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from lere.config import LereConfig, load_config
+from lere.env import ENV_VERSION
 from lere.io import atomic_write, atomic_write_json, atomic_write_text
 from lere.marl.learner import Learner
 from lere.marl.replay import ReplayBuffer
@@ -30,6 +31,8 @@ log = logging.getLogger("lere.marl")
 
 CHECKPOINT_FORMAT = "lere-maddpg-checkpoint-v1"
 RUN_FORMAT = "lere-train-run-v1"
+# the env version of the runs written before run.json recorded one (lere.env.uav_env's version history)
+_UNRECORDED_ENV_VERSION = 3
 
 __all__ = ["CHECKPOINT_FORMAT", "RUN_FORMAT", "load_run_config", "prepare_run_dir", "mark_run", "read_run_json", "load_checkpoint",
            "config_diff", "write_metrics", "tensorboard_writer", "checkpoint_state", "save_checkpoint",
@@ -74,18 +77,23 @@ def read_run_json(run_dir: Path) -> dict[str, Any]:
 
 
 def load_run_config(run_dir: Path) -> LereConfig:
-    """A run's stored ``config.toml``, with the learner fields that run had, not today's defaults.
+    """A run's stored ``config.toml``, when the run is of the env version this lere builds.
 
-    Fields added to MaddpgConfig after a run was stored would otherwise take their new defaults and
-    silently change the stored policy: a run without ``prior_altitudes`` flew its K-means prior at the
-    fixed ``prior_altitude`` (``prior_altitudes = 1``; the altitude search became the default later)."""
+    A policy is trained for one layout of the observation and the action, ``lere.env.ENV_VERSION``, which run.json
+    records: a run of another version is refused, naming the version found and the one needed, rather than loaded
+    into an env it was not trained for. Runs written before run.json recorded it are of version 3 when their
+    config has ``[maddpg] prior_altitudes`` (added after the last layout change); older ones are refused, as their
+    learner also had other defaults."""
     path = run_dir / "config.toml"
-    config = load_config(path)
-    with open(path, "rb") as fh:
-        stored = tomllib.load(fh).get("maddpg", {})
-    if "prior_altitudes" not in stored:
-        config = dataclasses.replace(config, maddpg=dataclasses.replace(config.maddpg, prior_altitudes=1))
-    return config
+    found = read_run_json(run_dir).get("env_version")
+    if found is None:
+        with open(path, "rb") as fh:
+            found = _UNRECORDED_ENV_VERSION if "prior_altitudes" in tomllib.load(fh).get("maddpg", {}) else None
+    if found != ENV_VERSION:
+        shown = "unknown (not recorded, and a config from before prior_altitudes)" if found is None else found
+        raise ValueError(f"run {str(run_dir)!r} is of env version {shown}, this lere builds env version {ENV_VERSION} "
+                         "(the version history of lere.env.uav_env): load it with the lere of its version")
+    return load_config(path)
 
 
 def load_checkpoint(path: Path) -> dict[str, Any]:

@@ -6,7 +6,7 @@ and the checkpoint format are :mod:`lere.marl.rundir`; the presets :mod:`lere.ma
 the history gets S_ep, PER_ep, the cooperative return, steps/s, every reward component's mean and
 variance across agents (the evolution engine's macro feedback) and the mean losses.
 
-Run directory (``out``): ``run.json`` (what was run, status), ``config.toml`` (the resolved
+Run directory (``out``): ``run.json`` (what was run, the env version, status), ``config.toml`` (the resolved
 config), ``reward.py`` (the reward code), ``metrics.csv`` / ``metrics.jsonl`` (history),
 ``evaluations.jsonl`` (periodic evaluations on fixed test seeds), ``checkpoint.pt`` (networks,
 optimizers, noise and buffer RNG states, python/torch RNG states, counters, history and, with
@@ -31,7 +31,7 @@ import torch
 
 from lere.config import LereConfig, save_config
 from lere.env import UavCellFreeEnv, UavCellFreeVecEnv
-from lere.env.uav_env import MOTIONS
+from lere.env.uav_env import ENV_VERSION, MOTIONS
 from lere.interrupts import caused_by_ctrl_c
 from lere.io import atomic_write_json, atomic_write_text
 from lere.marl.evaluation import EvalResult, eval_row, evaluate
@@ -182,9 +182,9 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
         history, evaluations = list(ckpt["history"]), list(ckpt["evaluations"])
         start_episode, env_steps = int(ckpt["episode"]), int(ckpt["env_steps"])
 
-    run_meta = {"format": RUN_FORMAT, "motion": motion, "seed": int(seed), "episodes": total_episodes,
-                "reward": reward_name, "device": str(dev), "obs_dim": env.obs_dim, "action_dim": env.action_dim,
-                "n_agents": env.n_agents, "n_antennas": config.scenario.radio.n_antennas,
+    run_meta = {"format": RUN_FORMAT, "env_version": ENV_VERSION, "motion": motion, "seed": int(seed),
+                "episodes": total_episodes, "reward": reward_name, "device": str(dev), "obs_dim": env.obs_dim,
+                "action_dim": env.action_dim, "n_agents": env.n_agents, "n_antennas": config.scenario.radio.n_antennas,
                 "eval_seeds": list(test_seeds), "status": "running", "episodes_done": start_episode}
     if run_dir is not None:
         if not resume:
