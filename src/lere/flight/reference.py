@@ -29,7 +29,10 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
 
 
 def controller(x: np.ndarray, q_tgt: np.ndarray, psi_tgt: np.ndarray, p: FlightParams) -> np.ndarray:
-    """Cascaded controller, Eqs. (pos_vel_error), (att_rate_ctrl), (allocation): motor commands u (B, 4)."""
+    """Cascaded controller, Eqs. (pos_vel_error), (att_rate_ctrl), (allocation): motor commands u (B, 4).
+
+    The twin of the kernel's ``lere.flight.kernels._controller``: a new control law changes both
+    (docs/architecture.md "Adding a control law")."""
     e_q = q_tgt - x[:, 0:3]                                            # Eq. (pos_vel_error)
     v_cmd = np.asarray(p.k_pos) * e_q
     # Speed caps (docs/design.md, PX4-like): horizontal norm, then climb / descent separately.
