@@ -7,7 +7,8 @@
 
 A reward is code text (docs/design.md "Reward code interface"): a literal ``WEIGHTS`` and
 ``global_terms(ctx)`` / ``local_terms(ctx)``; see :mod:`lere.rewards.components` for the terms and the
-shaping constants, :mod:`lere.rewards.screening` for the screening rules.
+shaping constants, :mod:`lere.rewards.screening` for the screening rules and :mod:`lere.rewards.sandbox`
+for the worker process that loaded reward code runs in.
 """
 
 from lere.rewards.components import (
@@ -25,12 +26,13 @@ from lere.rewards.hybrid import EpisodeScores, HybridReward, RewardBreakdown, Re
 from lere.rewards.library import NAMED_REWARDS, REWARD_ALIASES, get_reward
 from lere.rewards.loader import DEFAULT_MEMORY_MB, DEFAULT_TIMEOUT_S, default_check_records, load_reward
 from lere.rewards.module import RewardModule, parse_reward_module
-from lere.rewards.screening import STAGES, RewardRejected
+from lere.rewards.sandbox import SandboxedReward
+from lere.rewards.screening import MAX_REWARD, STAGES, RewardRejected
 from lere.rewards.synthetic import synthetic_records
 from lere.rewards.terms import STATE_METRICS, EpisodeTermStats, Moments, TermStatistics, state_metrics
 
 __all__ = [
-    "HybridReward", "RewardBreakdown", "EpisodeScores", "RewardEvaluationError", "RewardRejected", "STAGES",
+    "HybridReward", "SandboxedReward", "MAX_REWARD", "RewardBreakdown", "EpisodeScores", "RewardEvaluationError", "RewardRejected", "STAGES",
     "RewardContext", "ComponentLibrary", "COMPONENT_NAMES", "describe_context", "load_reward", "default_check_records",
     "DEFAULT_TIMEOUT_S", "DEFAULT_MEMORY_MB", "NAMED_REWARDS", "REWARD_ALIASES", "get_reward",
     "synthetic_records", "ETA_F", "ETA_V", "ETA_THETA", "EPS_CHI", "EPS_SHARE", "BOUNDARY_MARGIN",

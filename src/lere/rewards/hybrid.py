@@ -26,7 +26,7 @@ import numpy as np
 
 from lere.record import EpisodeRecord, StepRecord
 from lere.rewards.context import RewardContext
-from lere.rewards.screening import RewardRejected, check_terms, exec_restricted, screen_static
+from lere.rewards.screening import MAX_REWARD, RewardRejected, check_magnitudes, check_terms, exec_restricted, screen_static
 
 __all__ = ["HybridReward", "RewardBreakdown", "EpisodeScores", "RewardEvaluationError", "STEP_TIME_LIMIT_S",
            "score_step"]
@@ -170,6 +170,33 @@ class HybridReward:
     def __repr__(self) -> str:
         return f"HybridReward({self._name!r}, global={dict(self._wg)}, local={dict(self._wl)})"
 
+    def combine(self, global_out: Any, local_out: Any, n_uavs: int
+                ) -> tuple[np.ndarray, dict[str, float], dict[str, np.ndarray]]:
+        """(total (M,), global terms, local terms) from the outputs of ``global_terms`` / ``local_terms``;
+        RewardRejected (stage ``output``) on bad values, or on any value or total outside
+        [-MAX_REWARD, MAX_REWARD] (docs/design.md "Reward sandbox")."""
+        g, loc = check_terms(global_out, local_out, self._weights, n_uavs, finite=False)
+        # Eq. (hybrid template): r_m = sum_i wg_i G_i + sum_j wl_j L_jm
+        shared = 0.0
+        for k, w in self._wg:
+            shared += w * g[k]
+        if self._wl:  # one (L,) @ (L, M) product: a tenth of the cost of L scaled adds at M = 4
+            stacked = np.array([loc[k] for k, _ in self._wl])
+            total = self._wl_vec @ stacked + shared
+            in_range = bool((np.abs(stacked) <= MAX_REWARD).all())
+        else:
+            total = np.full(n_uavs, shared)
+            in_range = True
+        # a comparison with NaN is False, so this also rejects non-finite values
+        if not (in_range and all(abs(v) <= MAX_REWARD for v in g.values()) and (np.abs(total) <= MAX_REWARD).all()):
+            check_terms(g, loc, self._weights, n_uavs)  # names a non-finite component
+            check_magnitudes(g, loc, total)  # names one out of range
+        return total, g, loc
+
+    def compute(self, ctx: RewardContext) -> tuple[np.ndarray, dict[str, float], dict[str, np.ndarray]]:
+        """:meth:`combine` of the reward code's outputs on ``ctx``, without a time limit or error mapping."""
+        return self.combine(self._global_fn(ctx), self._local_fn(ctx), ctx.M)
+
     def _scores(self, ctx: RewardContext, limit_s: float | None
                 ) -> tuple[np.ndarray, dict[str, float], dict[str, np.ndarray]]:
         """(total (M,), global terms, local terms) of one step under a ``limit_s`` timer (None: the caller's);
@@ -177,18 +204,7 @@ class HybridReward:
         try:
             with _step_time_limit(limit_s) if limit_s is not None else contextlib.nullcontext():
                 global_out, local_out = self._global_fn(ctx), self._local_fn(ctx)
-            g, loc = check_terms(global_out, local_out, self._weights, ctx.M, finite=False)
-            # Eq. (hybrid template): r_m = sum_i wg_i G_i + sum_j wl_j L_jm
-            shared = 0.0
-            for k, w in self._wg:
-                shared += w * g[k]
-            if self._wl:  # one (L,) @ (L, M) product: a tenth of the cost of L scaled adds at M = 4
-                total = self._wl_vec @ np.array([loc[k] for k, _ in self._wl]) + shared
-            else:
-                total = np.full(ctx.M, shared)
-            if not np.isfinite(total).all():
-                check_terms(g, loc, self._weights, ctx.M)  # names the non-finite component
-                raise RewardRejected("output", f"the weighted total overflows: {total.tolist()}")
+            total, g, loc = self.combine(global_out, local_out, ctx.M)
         except _StepTimeLimit:
             raise RewardEvaluationError(f"reward {self._name!r} at slot t={ctx.t}: did not return within "
                                         f"{STEP_TIME_LIMIT_S:g} s per step and was stopped (does it loop after "

@@ -1,7 +1,8 @@
 """The named rewards of the paper as reward code texts (package data under ``library/``), and ``get_reward``.
 
-Built-in rewards are plain reward code, loaded through the same :func:`~lere.rewards.load_reward` path
-as generated code; ``get_reward`` caches the screened objects (they are immutable).
+Built-in rewards are plain reward code, screened like generated code; being the project's own, they are
+evaluated in-process (:func:`~lere.rewards.loader.load_trusted`), not in a reward worker (docs/design.md
+"Reward sandbox"). ``get_reward`` caches the screened objects (they are immutable).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from importlib import resources
 from types import MappingProxyType
 
 from lere.rewards.hybrid import HybridReward
-from lere.rewards.loader import load_reward
+from lere.rewards.loader import load_trusted
 
 __all__ = ["NAMED_REWARDS", "REWARD_ALIASES", "get_reward"]
 
@@ -34,4 +35,4 @@ def get_reward(name: str) -> HybridReward:
     """The screened :class:`HybridReward` of a named reward; an unknown name raises ValueError listing them."""
     if not isinstance(name, str) or name not in NAMED_REWARDS:
         raise ValueError(f"unknown reward {name!r}; valid names: {sorted(NAMED_REWARDS)}")
-    return load_reward(NAMED_REWARDS[name], name=name)
+    return load_trusted(NAMED_REWARDS[name], name=name)

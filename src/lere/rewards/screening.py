@@ -3,17 +3,20 @@
 Stages (the ``stage`` of :class:`RewardRejected`): ``extract`` (markdown fences, size), ``syntax``
 (``ast.parse``), ``static`` (allow-listed imports, names, attributes and statements), ``weights`` (a
 literal ``WEIGHTS`` with finite values of magnitude at most :data:`MAX_WEIGHT`), ``signature``
-(``global_terms(ctx)`` / ``local_terms(ctx)``), then, in a child process (:mod:`lere.rewards._child`),
+(``global_terms(ctx)`` / ``local_terms(ctx)``), then,
 ``runtime``, ``timeout``, ``memory`` and ``output`` (keys matching the weights, finite floats and (M,)
-arrays, and weighted rewards that stay finite summed over :data:`RETURN_STEPS` steps and squared).
+arrays, every value and weighted reward within :data:`MAX_REWARD`), in the reward's worker process
+(:mod:`lere.rewards.sandbox`).
 
 The static rules are what make the restricted in-process execution safe: no name or attribute that
 starts with ``_`` (so no ``__class__`` walk, no ``ctx._ctx``), no ``eval``/``exec``/``open``/``getattr``
 ..., imports of ``numpy`` and ``math`` only, no numpy file, ctypes or global-state entry points
 (``np.load``, ``np.ctypeslib``, ``np.seterr``, ``arr.setflags`` ...), no attribute named like a stdlib
 module (numpy's submodules carry ``os``, ``builtins``, ``operator`` ... as attributes), no classes, ``global``,
-generators or async code, and no bare ``except`` or ``BaseException`` (so the time limit, a
-``BaseException``, cannot be swallowed).
+generators or async code, no bare ``except`` or ``BaseException`` (so the time limit, a
+``BaseException``, cannot be swallowed), no assignment to or deletion of an attribute (``np.log2 = ...``)
+and no item assignment into one (``np.typecodes[...] = ...``), and no integer literal beyond
+:data:`MAX_INT_LITERAL`. ``WEIGHTS`` may not repeat a key.
 """
 
 from __future__ import annotations
@@ -32,7 +35,8 @@ import numpy as np
 from lere.rewards.module import parse_reward_module
 
 __all__ = ["RewardRejected", "STAGES", "ScreenedCode", "extract_code", "fenced_blocks", "PYTHON_TAGS", "screen_static",
-           "exec_restricted", "check_terms", "check_accumulation", "MAX_CODE_CHARS", "MAX_TERMS", "MAX_WEIGHT", "RETURN_STEPS"]
+           "exec_restricted", "check_terms", "check_magnitudes", "MAX_CODE_CHARS", "MAX_TERMS", "MAX_WEIGHT",
+           "MAX_REWARD", "RETURN_STEPS", "MAX_INT_LITERAL"]
 
 STAGES = ("extract", "syntax", "static", "weights", "signature", "runtime", "timeout", "memory", "output")
 MAX_CODE_CHARS = 50_000
@@ -43,8 +47,14 @@ MAX_WEIGHT = 1e6
 """largest weight magnitude |w| accepted; the built-in rewards' weights are below 10, and a weight of
 1e300 keeps each step finite while an episode's return and the critic's squared TD error overflow"""
 RETURN_STEPS = 1_000_000
-"""steps a check record's reward is summed over (an episode's return; the horizon 1/(1 - gamma) of
-gamma = 0.999999) before squaring (the critic's TD error); both must stay finite"""
+"""steps a reward may be summed over (an episode's return; the horizon 1/(1 - gamma) of gamma = 0.999999)
+before squaring (the critic's TD error)"""
+MAX_REWARD = 1e9
+"""largest magnitude of a term value and of a per-agent reward: summed over :data:`RETURN_STEPS` steps
+(1e15) and squared (1e30) it stays finite in float32 (largest 3.4e38), the replay buffer's and the
+critic's type"""
+MAX_INT_LITERAL = 2**63
+"""largest magnitude of an integer literal; beyond int64 numpy cannot hold it and float() may overflow"""
 
 ALLOWED_MODULES = frozenset({"numpy", "math"})
 FORBIDDEN_NAMES = frozenset({
@@ -60,7 +70,8 @@ FORBIDDEN_ATTRS = frozenset({
     "set_printoptions", "printoptions", "info", "source", "show_config", "show_runtime", "DataSource",
     "setflags", "flags", "gi_frame", "gi_code", "f_globals", "f_locals", "f_back", "f_builtins",
     "cr_frame", "tb_frame", "tb_next", "mro", "system", "popen", "exec", "eval", "compile", "open",
-    "import_module", "getattr", "setattr",
+    "import_module", "getattr", "setattr", "delattr", "add_docstring", "add_newdoc", "add_newdoc_ufunc",
+    "set_string_function", "seterrobj", "set_numeric_ops",
 }) | (frozenset(sys.stdlib_module_names) - frozenset({"array", "copy", "select", "trace", "signal"}))
 """attribute names reward code may not touch; numpy's submodules expose stdlib modules (``builtins``,
 ``subprocess``, ``operator``, ``inspect`` ...) as attributes, so every stdlib module name is banned except
@@ -161,12 +172,23 @@ def _check_node(node: ast.AST) -> None:
         if node.id.startswith("__") or node.id in FORBIDDEN_NAMES:
             raise RewardRejected("static", f"use of the name '{node.id}' is not allowed", line)
     elif isinstance(node, ast.Attribute):
+        if isinstance(node.ctx, (ast.Store, ast.Del)):
+            raise RewardRejected("static", f"assigning to or deleting the attribute '.{node.attr}' is not allowed "
+                                           "(reward code may not change modules, records or functions)", line)
         if node.attr.startswith("_"):
             raise RewardRejected("static", f"access to the private/dunder attribute '.{node.attr}' is not allowed",
                                  line)
         if node.attr in FORBIDDEN_ATTRS:
             raise RewardRejected("static", f"access to the attribute '.{node.attr}' is not allowed (file, "
                                            "memory, global-state or introspection entry point)", line)
+    elif isinstance(node, ast.Subscript) and isinstance(node.ctx, (ast.Store, ast.Del)):
+        if isinstance(node.value, ast.Attribute):
+            raise RewardRejected("static", f"item assignment into the attribute '.{node.value.attr}' is not "
+                                           "allowed (reward code may not change modules or records)", line)
+    elif isinstance(node, ast.Constant) and type(node.value) is int and abs(node.value) > MAX_INT_LITERAL:
+        digits = int(node.value.bit_length() * math.log10(2)) + 1  # str() of a huge int is itself refused
+        raise RewardRejected("static", f"an integer literal of about {digits} digits is too large (at most "
+                                       f"{MAX_INT_LITERAL:.3g} in magnitude)", line)
     elif isinstance(node, ast.ExceptHandler) and node.type is None:
         raise RewardRejected("static", "a bare 'except:' is not allowed; catch specific exceptions", line)
     elif isinstance(node, (ast.FunctionDef, ast.Lambda)):
@@ -178,8 +200,25 @@ def _check_node(node: ast.AST) -> None:
             raise RewardRejected("static", f"the function name '{node.name}' is not allowed", line)
 
 
+def _repeated_key(node: ast.AST) -> tuple[Any, int] | None:
+    """The first key that a dict display in ``node`` repeats, with its line (a literal dict keeps the last)."""
+    for sub in ast.walk(node):
+        if isinstance(sub, ast.Dict):
+            seen = set()
+            for key in sub.keys:
+                if isinstance(key, ast.Constant):
+                    if key.value in seen:
+                        return key.value, key.lineno
+                    seen.add(key.value)
+    return None
+
+
 def _literal_weights(node: ast.Assign) -> dict[str, dict[str, float]]:
     line = node.lineno
+    repeated = _repeated_key(node.value)
+    if repeated is not None:
+        raise RewardRejected("weights", f"WEIGHTS repeats the key {repeated[0]!r}; each key may appear once",
+                             repeated[1])
     try:
         value = ast.literal_eval(node.value)
     except (ValueError, TypeError, SyntaxError, MemoryError, RecursionError):
@@ -263,26 +302,30 @@ def _bound_names(stmt: ast.stmt) -> set[str]:
     return {n.id for t in targets for n in ast.walk(t) if isinstance(n, ast.Name)}
 
 
-def _restricted_import(name: str, globals: Any = None, locals: Any = None, fromlist: Any = (),
-                       level: int = 0) -> Any:
-    if level != 0 or name not in ALLOWED_MODULES:
-        raise ImportError(f"import of '{name}' is not allowed; only numpy and math")
-    return np if name == "numpy" else math
-
-
-def restricted_builtins() -> dict[str, Any]:
-    """The builtins reward code runs with: plain data types and functions, and an import of numpy/math only."""
+def restricted_builtins(modules: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The builtins reward code runs with: plain data types and functions, and an import of numpy/math only
+    (``modules``: what that import returns by name, by default the real modules)."""
     table = {name: getattr(builtins, name) for name in _SAFE_BUILTINS}
-    table["__import__"] = _restricted_import
+    allowed = dict(modules) if modules is not None else {"numpy": np, "math": math}
+
+    def restricted_import(name: str, globals: Any = None, locals: Any = None, fromlist: Any = (),
+                          level: int = 0) -> Any:
+        if level != 0 or name not in ALLOWED_MODULES:
+            raise ImportError(f"import of '{name}' is not allowed; only numpy and math")
+        return allowed[name]
+
+    table["__import__"] = restricted_import
     return table
 
 
-def exec_restricted(code: str) -> tuple[Callable[[Any], Any], Callable[[Any], Any]]:
+def exec_restricted(code: str, modules: Mapping[str, Any] | None = None
+                    ) -> tuple[Callable[[Any], Any], Callable[[Any], Any]]:
     """Execute screened code with restricted builtins; return its ``(global_terms, local_terms)``.
 
-    Exceptions of the module body propagate (the caller maps them to a stage).
+    ``modules`` are what ``import numpy`` / ``import math`` give the code (the reward worker passes its
+    read-only facades). Exceptions of the module body propagate (the caller maps them to a stage).
     """
-    namespace: dict[str, Any] = {"__builtins__": restricted_builtins(), "__name__": "reward"}
+    namespace: dict[str, Any] = {"__builtins__": restricted_builtins(modules), "__name__": "reward"}
     exec(compile(code, "<reward>", "exec"), namespace)  # noqa: S102 - screened code, restricted builtins
     return namespace["global_terms"], namespace["local_terms"]
 
@@ -338,18 +381,22 @@ def check_terms(global_out: Any, local_out: Any, weights: Mapping[str, Mapping[s
     return g, loc
 
 
-def check_accumulation(global_terms: Mapping[str, float], local_terms: Mapping[str, np.ndarray],
-                       weights: Mapping[str, Mapping[str, float]]) -> None:
-    """Raise :class:`RewardRejected` (stage ``output``) when one step's weighted reward, summed over
-    :data:`RETURN_STEPS` steps and squared, is not finite (the terms are already checked finite)."""
-    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is the verdict, not a warning
-        total = sum(weights["global"][k] * v for k, v in global_terms.items()) + sum(
-            (weights["local"][k] * v for k, v in local_terms.items()), np.zeros(1))
-        peak = float(np.max(np.abs(total)))
-    accumulated = peak * RETURN_STEPS  # Python floats overflow to inf here, without an exception
-    if not math.isfinite(accumulated * accumulated):
-        raise RewardRejected("output", f"the weighted reward reaches {peak:.3g}; summed over {RETURN_STEPS} steps "
-                                       "(an episode's return) and squared (the critic's TD error) it overflows")
+def check_magnitudes(global_terms: Mapping[str, float], local_terms: Mapping[str, np.ndarray],
+                     total: np.ndarray) -> None:
+    """Raise :class:`RewardRejected` (stage ``output``) naming the first term value, or else the weighted
+    reward (M,), outside [-:data:`MAX_REWARD`, :data:`MAX_REWARD`] (the values are already checked finite)."""
+    why = (f"outside [-{MAX_REWARD:g}, {MAX_REWARD:g}] (summed over {RETURN_STEPS} steps, an episode's return, "
+           "and squared, the critic's TD error, a larger value overflows float32)")
+    for name, value in global_terms.items():
+        if not abs(value) <= MAX_REWARD:
+            raise RewardRejected("output", f"global term '{name}' = {value:.3g} is {why}")
+    for name, arr in local_terms.items():
+        peak = float(np.max(np.abs(arr)))
+        if not peak <= MAX_REWARD:
+            raise RewardRejected("output", f"local term '{name}' reaches {peak:.3g}, {why}")
+    peak = float(np.max(np.abs(total)))
+    if not peak <= MAX_REWARD:
+        raise RewardRejected("output", f"the weighted reward reaches {peak:.3g}, {why}")
 
 
 def _as_local(name: str, value: Any, n_uavs: int) -> np.ndarray:

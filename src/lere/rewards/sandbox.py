@@ -1,0 +1,347 @@
+"""Reward code in its own process: :class:`SandboxedReward` and its :class:`RewardWorker` (docs/design.md "Reward sandbox").
+
+:func:`lere.rewards.load_reward` returns a :class:`SandboxedReward`: a :class:`~lere.rewards.HybridReward`
+whose code is loaded, checked and evaluated only in a persistent worker process
+(:mod:`lere.rewards._worker`), one per loaded reward. Arrays go in, rewards come back: one round trip per
+slot (all agents, all terms) and one per logged episode. The parent reads nothing back but a fixed layout
+of float64 values (checked again here: finite and within :data:`~lere.rewards.screening.MAX_REWARD`) and
+JSON verdicts, and enforces a wall-clock deadline of its own on every request (the call's limit plus
+:data:`KILL_GRACE_S`): past it the worker is killed, which ends what no timer inside it can (a C-level
+computation, ``while True: try/finally: continue``). A worker that overran, exceeded its memory, died or
+answered out of protocol is killed; the next call starts a fresh one and loads the code again.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import select
+import signal
+import struct
+import subprocess
+import sys
+import time
+import weakref
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lere.record import STEP_ARRAY_FIELDS, EpisodeRecord, StepRecord
+from lere.rewards import hybrid
+from lere.rewards.hybrid import EpisodeScores, HybridReward, RewardBreakdown, RewardEvaluationError
+from lere.rewards.screening import MAX_REWARD, STAGES, RewardRejected, ScreenedCode
+
+__all__ = ["SandboxedReward", "RewardWorker", "WorkerFailure", "KILL_GRACE_S", "STARTUP_GRACE_S"]
+
+KILL_GRACE_S = 1.0
+"""how long past a call's own limit the parent waits before it kills the worker [s]"""
+STARTUP_GRACE_S = 60.0
+"""time the worker may take to start, import numpy and confine itself [s]"""
+_HEADER = struct.Struct("<IB")
+_STEP = struct.Struct("<dqq")  # the worker's layouts (lere.rewards._worker)
+_EPISODE = struct.Struct("<dq")
+_DOUBLE = struct.Struct("<d")
+_MAX_VERDICT = 1 << 16
+
+
+class WorkerFailure(Exception):
+    """The worker overran, died or broke the protocol, and was killed: ``stage`` and ``reason``."""
+
+    def __init__(self, stage: str, reason: str) -> None:
+        super().__init__(reason)
+        self.stage = stage
+        self.reason = reason
+
+
+def _source_root() -> str:
+    import lere
+
+    return str(Path(lere.__file__).resolve().parents[1])
+
+
+def _worker_environment() -> dict[str, str]:
+    """Only the variables that choose numpy's and the BLAS's kernels (OPENBLAS_CORETYPE picks other roundings
+    than auto-detection), so that the worker's numbers are the parent's bit for bit; one thread."""
+    env = {k: v for k, v in os.environ.items() if k.startswith(("OPENBLAS_", "MKL_", "NPY_"))}
+    env.update({"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"})
+    return env
+
+
+class RewardWorker:
+    """One worker process: started, confined and ready; :meth:`request` is one round trip under a deadline."""
+
+    def __init__(self, memory_mb: float) -> None:
+        # -I: no PYTHONPATH, user site or current directory; the path to this package is set explicitly
+        boot = (f"import sys; sys.path.insert(0, {_source_root()!r}); "
+                "from lere.rewards._worker import main; main()")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-I", "-c", boot, repr(float(memory_mb))], stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, close_fds=True, start_new_session=True,
+            env=_worker_environment())
+        self._in = self.proc.stdin.fileno()
+        self._out = self.proc.stdout.fileno()
+        self._poll = select.poll()
+        self._poll.register(self._out, select.POLLIN)
+        kind, payload = self._receive(time.monotonic() + STARTUP_GRACE_S, _MAX_VERDICT, "start")
+        if kind != b"R":
+            self.kill()
+            raise WorkerFailure("runtime", "the reward worker did not start")
+        self.protections: dict[str, str] = json.loads(payload)
+        """what confines the worker, in words (network namespace, seccomp, rlimits)"""
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait()
+        for pipe in (self.proc.stdin, self.proc.stdout):
+            pipe.close()
+
+    def send(self, kind: bytes, payload: bytes) -> None:
+        """A request without an answer (the record layout)."""
+        view = memoryview(_HEADER.pack(len(payload), kind[0]) + payload)
+        try:
+            while view:
+                view = view[os.write(self._in, view):]
+        except OSError:  # the worker died: the next read reports how
+            pass
+
+    def request(self, kind: bytes, payload: bytes, limit_s: float, max_reply: int) -> tuple[bytes, bytes]:
+        """Send one request and wait for its answer at most ``limit_s`` + :data:`KILL_GRACE_S` seconds."""
+        self.send(kind, payload)
+        return self._receive(time.monotonic() + limit_s + KILL_GRACE_S, max_reply, "call")
+
+    def _read(self, n: int, deadline: float) -> bytes:
+        chunks, left = [], n
+        while left:
+            if not self._poll.poll(max(0, int((deadline - time.monotonic()) * 1000) + 1)):
+                if time.monotonic() >= deadline:
+                    self.kill()
+                    raise WorkerFailure("timeout", "no answer before the parent's deadline; the worker was killed")
+                continue
+            chunk = os.read(self._out, left)
+            if not chunk:
+                self.proc.wait()
+                code = self.proc.returncode
+                self.kill()
+                if code in (-signal.SIGXCPU, -signal.SIGKILL):
+                    raise WorkerFailure("timeout", "the worker exceeded its CPU-time limit and was ended")
+                raise WorkerFailure("runtime", f"the worker died (exit code {code})")
+            chunks.append(chunk)
+            left -= len(chunk)
+        return b"".join(chunks)
+
+    def _receive(self, deadline: float, max_reply: int, what: str) -> tuple[bytes, bytes]:
+        length, kind = _HEADER.unpack(self._read(_HEADER.size, deadline))
+        if length > max(max_reply, _MAX_VERDICT):
+            self.kill()
+            raise WorkerFailure("runtime", f"the worker's answer to a {what} is {length} bytes, out of protocol")
+        return bytes([kind]), self._read(length, deadline)
+
+
+def _close(slot: list[RewardWorker | None]) -> None:
+    if slot[0] is not None:
+        slot[0].kill()
+        slot[0] = None
+
+
+class SandboxedReward(HybridReward):
+    """A :class:`~lere.rewards.HybridReward` whose code runs in a :class:`RewardWorker`; same interface.
+
+    Build one with :func:`lere.rewards.load_reward`. The numbers are those of the in-process evaluation of
+    the same code, bit for bit (the worker runs :meth:`HybridReward.compute` on the same float64 values).
+    """
+
+    def __init__(self, name: str, screened: ScreenedCode, check_records: Sequence[StepRecord], timeout_s: float,
+                 memory_mb: float) -> None:
+        super().__init__(name, screened.code, screened.weights, _unreachable, _unreachable)
+        self._memory_mb = float(memory_mb)
+        self._load_limit_s = float(timeout_s)
+        self._gnames = tuple(k for k, _ in self._wg)
+        self._lnames = tuple(k for k, _ in self._wl)
+        self._slot: list[RewardWorker | None] = [None]
+        self._shapes: tuple[tuple[int, ...], ...] | None = None
+        weakref.finalize(self, _close, self._slot)
+        try:
+            self._start([dict(vars(r)) for r in check_records])
+        except (WorkerFailure, _Verdict) as exc:
+            self.close()
+            stage = exc.stage if exc.stage in STAGES else "runtime"
+            raise RewardRejected(stage, self._memory_reason(stage, exc.reason), getattr(exc, "line", None)) from None
+
+    @property
+    def protections(self) -> dict[str, str]:
+        """What confines the current worker, in words (starts one if none runs)."""
+        return dict(self._worker().protections)
+
+    @property
+    def worker_pid(self) -> int | None:
+        """The process id of the current worker (None when none runs)."""
+        worker = self._slot[0]
+        return worker.proc.pid if worker is not None else None
+
+    def close(self) -> None:
+        """End the worker (a later call starts a new one)."""
+        _close(self._slot)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (_restore_sandboxed, (self._name, self._source, self._memory_mb))
+
+    def __repr__(self) -> str:
+        return f"SandboxedReward({self._name!r}, global={dict(self._wg)}, local={dict(self._wl)})"
+
+    # ---- the worker --------------------------------------------------------------------------------------
+    def _memory_reason(self, stage: str, reason: str) -> str:
+        return f"the reward exceeded the {self._memory_mb:g} MB memory limit" if stage == "memory" else reason
+
+    def _start(self, records: list[dict[str, Any]]) -> RewardWorker:
+        worker = RewardWorker(self._memory_mb)
+        self._slot[0] = worker
+        self._shapes = None
+        request = {"code": self._source, "name": self._name, "weights": {p: dict(t) for p, t in self._weights.items()},
+                   "limit_s": self._load_limit_s, "records": records}
+        kind, payload = self._ask(b"L", pickle.dumps(request, protocol=pickle.HIGHEST_PROTOCOL), self._load_limit_s,
+                                  _MAX_VERDICT)
+        if kind != b"J":
+            self._fail_protocol(kind)
+        return worker
+
+    def _worker(self) -> RewardWorker:
+        worker = self._slot[0]
+        if worker is not None:  # one that died since is found out by the next read
+            return worker
+        try:
+            return self._start([])  # a replacement: the module body again, the checks passed already
+        except (WorkerFailure, _Verdict) as exc:
+            raise RewardEvaluationError(f"reward {self._name!r}: could not be loaded again in a fresh worker: "
+                                        f"{exc.reason}") from None
+
+    def _ask(self, kind: bytes, payload: bytes, limit_s: float, max_reply: int) -> tuple[bytes, bytes]:
+        """One round trip; a failure of the worker kills it (WorkerFailure), a verdict raises _Verdict."""
+        worker = self._slot[0]
+        try:
+            answer, data = worker.request(kind, payload, limit_s, max_reply)
+        except WorkerFailure:
+            _close(self._slot)
+            raise
+        if answer == b"E":
+            verdict = _Verdict.parse(data)
+            if verdict.stage in ("timeout", "memory"):  # the code may be anywhere, its memory held: replace it
+                _close(self._slot)
+            raise verdict
+        return answer, data
+
+    def _fail_protocol(self, kind: bytes) -> None:
+        _close(self._slot)
+        raise WorkerFailure("runtime", f"the worker answered {kind!r}, out of protocol")
+
+    def _values(self, kind: bytes, payload: bytes, limit_s: float, n_values: int) -> np.ndarray:
+        answer, data = self._ask(kind, payload, limit_s, 8 * n_values)
+        if answer != b"F" or len(data) != 8 * n_values:
+            self._fail_protocol(answer)
+        values = np.frombuffer(data, np.float64)  # read-only, a view of the answer's bytes
+        if not (np.abs(values) <= MAX_REWARD).all():  # the worker checks too; the parent trusts only itself
+            _close(self._slot)
+            raise WorkerFailure("output", f"the worker returned values outside [-{MAX_REWARD:g}, {MAX_REWARD:g}]")
+        return values
+
+    def _send_layout(self, shapes: tuple[tuple[int, ...], ...]) -> None:
+        if shapes != self._shapes:
+            self._slot[0].send(b"Y", pickle.dumps(shapes))
+            self._shapes = shapes
+
+    def _error(self, exc: Exception, where: str, limit_s: float) -> RewardEvaluationError:
+        if isinstance(exc, _Verdict):
+            stage, reason, line = exc.stage, exc.reason, exc.line
+        else:
+            stage, reason, line = exc.stage, exc.reason, None
+        if stage == "timeout":
+            reason = f"did not return within {limit_s:g} s per step and was stopped ({reason})"
+        text = f" (line {line})" if line is not None else ""
+        return RewardEvaluationError(f"reward {self._name!r} {where}{text}: {self._memory_reason(stage, reason)}")
+
+    # ---- the interface -----------------------------------------------------------------------------------
+    def evaluate(self, record: StepRecord) -> RewardBreakdown:
+        """Score one step in the worker: one round trip (raises RewardEvaluationError naming the reward)."""
+        if not isinstance(record, StepRecord):
+            raise ValueError(f"record must be a StepRecord, got {type(record).__name__}")
+        limit_s = float(hybrid.STEP_TIME_LIMIT_S)  # read per call: a caller may change the module's limit
+        n_uavs = int(record.q_act.shape[0])
+        values = [getattr(record, name) for name in STEP_ARRAY_FIELDS]
+        try:
+            self._worker()
+            self._send_layout(tuple(np.shape(v) for v in values))
+            payload = b"".join([_STEP.pack(limit_s, int(record.t), int(record.n_slots)),
+                                *(_DOUBLE.pack(v) if np.ndim(v) == 0 else np.ascontiguousarray(v, np.float64).data
+                                  for v in values)])
+            out = self._values(b"S", payload, limit_s, n_uavs * (1 + len(self._lnames)) + len(self._gnames))
+        except (WorkerFailure, _Verdict) as exc:
+            raise self._error(exc, f"at slot t={record.t}", limit_s) from None
+        n_global = len(self._gnames)
+        local = out[n_uavs + n_global:]
+        return RewardBreakdown(
+            total=out[:n_uavs], global_terms=dict(zip(self._gnames, out[n_uavs:n_uavs + n_global].tolist())),
+            local_terms={k: local[i * n_uavs:(i + 1) * n_uavs] for i, k in enumerate(self._lnames)},
+            weights=self._weights)
+
+    def score_episode(self, episode: EpisodeRecord) -> EpisodeScores:
+        """Re-score a logged episode in the worker: one round trip for all its slots."""
+        if not isinstance(episode, EpisodeRecord):
+            raise ValueError(f"episode must be an EpisodeRecord, got {type(episode).__name__}")
+        limit_s = float(hybrid.STEP_TIME_LIMIT_S)
+        arrays = episode.arrays
+        n_slots = len(episode)
+        n_uavs = int(arrays["q_act"].shape[1])
+        width = n_uavs * (1 + len(self._lnames)) + len(self._gnames)
+        try:
+            self._worker()
+            self._send_layout(tuple(tuple(arrays[name].shape[1:]) for name in STEP_ARRAY_FIELDS))
+            payload = b"".join([_EPISODE.pack(limit_s, n_slots),
+                                *(np.ascontiguousarray(arrays[name], np.int64).data for name in ("t", "n_slots")),
+                                *(np.ascontiguousarray(arrays[name], np.float64).data for name in STEP_ARRAY_FIELDS)])
+            out = self._values(b"P", payload, limit_s * max(n_slots, 1), n_slots * width).reshape(n_slots, width)
+        except _Verdict as exc:
+            slot = exc.slot if exc.slot is not None else 0
+            raise self._error(exc, f"at slot t={int(arrays['t'][slot])}", limit_s) from None
+        except WorkerFailure as exc:
+            raise self._error(exc, f"scoring {n_slots} slots", limit_s) from None
+        n_global = len(self._gnames)
+        return EpisodeScores(
+            rewards=out[:, :n_uavs].copy(),
+            global_terms={k: out[:, n_uavs + i].copy() for i, k in enumerate(self._gnames)},
+            local_terms={k: out[:, n_uavs + n_global + i * n_uavs:n_uavs + n_global + (i + 1) * n_uavs].copy()
+                         for i, k in enumerate(self._lnames)},
+            weights=self._weights)
+
+
+class _Verdict(Exception):
+    """The worker's verdict on a call: stage, reason, line and (for an episode) the slot."""
+
+    def __init__(self, stage: str, reason: str, line: int | None, slot: int | None) -> None:
+        super().__init__(reason)
+        self.stage, self.reason, self.line, self.slot = stage, reason, line, slot
+
+    @classmethod
+    def parse(cls, data: bytes) -> _Verdict:
+        try:
+            raw = json.loads(data)
+        except ValueError:
+            raw = {}
+        raw = raw if isinstance(raw, dict) else {}
+        stage = raw.get("stage") if raw.get("stage") in STAGES else "runtime"
+        reason = str(raw.get("reason", "no reason given"))[:1000]
+        line, slot = raw.get("line"), raw.get("slot")
+        return cls(stage, reason, line if type(line) is int else None, slot if type(slot) is int else None)
+
+
+def _unreachable(ctx: Any) -> Any:
+    raise RuntimeError("a sandboxed reward's code runs in its worker process only")
+
+
+def _restore_sandboxed(name: str, source: str, memory_mb: float) -> SandboxedReward:
+    """Unpickling: load the code again, into a worker of this process."""
+    from lere.rewards.loader import load_reward
+
+    return load_reward(source, name=name, memory_mb=memory_mb)
