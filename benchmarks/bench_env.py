@@ -10,7 +10,10 @@ share is the same in both. Then the batched environment (``UavCellFreeVecEnv``, 
 "Batched environment"): steps/s for E = 1, 4, 16 episodes per step against E sequential envs, and
 ``evaluate`` of 20 FM test episodes (R = eval_realizations) one by one against all at once, and one generation of
 the oracle's FM-scored search (24 candidates of one layout: ``fm_score`` one by one against ``fm_scores``), each pair
-timed in the same run. One process, one thread. Example::
+timed in the same run. Then the reward's share of an FM step with the reward evaluated in-process (the named
+reward, trusted) and in its worker process (the same code loaded with ``load_reward``, as generated code is;
+docs/design.md "Reward sandbox"), the two envs stepped alternately on the same seeds and actions. One process,
+one thread (and the reward worker). Example::
 
     python benchmarks/bench_env.py            # or: lere bench env
     python benchmarks/bench_env.py --quick
@@ -27,6 +30,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 TARGET_MS = 1.5  # issue 16: one FM slot on one core
+REWARD_SHARE_TARGET = 0.10  # issue 28: the sandboxed reward's share of an FM step at R = 200
 EVAL_TARGET_RATIO = 3.0
 
 
@@ -113,6 +117,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{reference * 1e3:.1f} ms; ratio {reference / total:.1f}x")
     status = "met" if total * 1e3 <= TARGET_MS else "MISSED"
     print(f"target: <= {TARGET_MS:.1f} ms per step ({status})")
+    _reward_share(cfg, args.quick)
     _batched_steps(cfg, reward, args.quick)
     _batched_evaluation(cfg, args.quick)
     _oracle_generation(cfg, args.quick)
@@ -149,6 +154,56 @@ def _batched_steps(cfg, reward, quick: bool) -> None:
             rows.append((t1 - t0, time.perf_counter() - t1))
         batched, sequential = np.median(np.array(rows), axis=0)
         print(f"  {n_envs:>3}{n_envs / batched:>17.0f}{n_envs / sequential:>20.0f}{sequential / batched:>7.2f}x")
+
+
+def _reward_share(cfg, quick: bool) -> None:
+    """The reward's share of an FM step, in-process against sandboxed: two envs on the same seeds and actions,
+    stepped alternately (so load changes hit both alike); each step's reward time is timed inside it by wrapping
+    ``evaluate``. Also checks that the two give the same rewards, bit for bit."""
+    from lere.env import UavCellFreeEnv
+    from lere.rewards import NAMED_REWARDS, get_reward, load_reward
+
+    class Timed:
+        """``evaluate`` of ``reward`` with its wall time kept."""
+
+        def __init__(self, reward) -> None:
+            self.reward, self.name, self.last = reward, reward.name, 0.0
+
+        def evaluate(self, record):
+            t0 = time.perf_counter()
+            out = self.reward.evaluate(record)
+            self.last = time.perf_counter() - t0
+            return out
+
+    sandboxed = load_reward(NAMED_REWARDS["lere_opt"], name="lere_opt")
+    rewards = {"in-process": Timed(get_reward("lere_opt")), "sandboxed": Timed(sandboxed)}
+    envs = {k: UavCellFreeEnv(cfg, motion="fm", reward=r) for k, r in rewards.items()}
+    for env in envs.values():
+        env.reset_arrays(seed=7)
+    rng = np.random.default_rng(8)
+    rows, same = [], True
+    for _ in range(60 if quick else 400):
+        if envs["in-process"].t >= cfg.episode_length:
+            for env in envs.values():
+                env.reset_arrays()
+        a = rng.uniform(-1, 1, (cfg.n_uavs, envs["in-process"].action_dim))
+        row, out = [], []
+        for key, env in envs.items():
+            t0 = time.perf_counter()
+            out.append(env.step_arrays(a)[1])
+            row += [time.perf_counter() - t0, rewards[key].last]
+        same &= np.array_equal(out[0], out[1])
+        rows.append(row)
+    step_in, rew_in, step_sb, rew_sb = np.median(np.array(rows), axis=0)
+    print(f"\nreward share of an FM step (lere_opt, R={cfg.radio.realizations}; medians of {len(rows)} steps each, "
+          f"stepped alternately)")
+    print(f"  {'reward evaluated':<22}{'step ms':>9}{'reward ms':>11}{'share':>8}")
+    for key, step, rew in (("in-process", step_in, rew_in), ("sandboxed (worker)", step_sb, rew_sb)):
+        print(f"  {key:<22}{step * 1e3:>9.3f}{rew * 1e3:>11.3f}{rew / step:>8.1%}")
+    status = "met" if rew_sb / step_sb <= REWARD_SHARE_TARGET else "MISSED"
+    print(f"rewards bit-identical: {same}; target: sandboxed reward <= {REWARD_SHARE_TARGET:.0%} of the step "
+          f"({status}); worker: {sandboxed.protections}")
+    sandboxed.close()
 
 
 def _batched_evaluation(cfg, quick: bool) -> None:

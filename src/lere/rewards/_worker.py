@@ -33,7 +33,6 @@ from typing import Any
 
 import numpy as np
 
-from lere.record import STEP_ARRAY_FIELDS
 from lere.rewards.context import RewardContext
 from lere.rewards.hybrid import HybridReward
 from lere.rewards.screening import FORBIDDEN_ATTRS, RewardRejected, exec_restricted
@@ -200,6 +199,7 @@ class _Timer:
     def __init__(self) -> None:
         self.armed = False
         self.fired = False
+        self.cpu_hard = resource.getrlimit(resource.RLIMIT_CPU)[1]
         signal.signal(signal.SIGALRM, self._on_alarm)
 
     def _on_alarm(self, signum: int, frame: Any) -> None:
@@ -210,7 +210,7 @@ class _Timer:
     def arm(self, limit_s: float) -> None:
         used = resource.getrusage(resource.RUSAGE_SELF)
         cpu = int(used.ru_utime + used.ru_stime + limit_s) + 2  # whole seconds; SIGXCPU ends the process
-        soft, hard = resource.getrlimit(resource.RLIMIT_CPU)
+        hard = self.cpu_hard
         resource.setrlimit(resource.RLIMIT_CPU, (cpu if hard == resource.RLIM_INFINITY else min(cpu, hard), hard))
         self.fired = False
         self.armed = True
@@ -261,16 +261,27 @@ def _guarded(timer: _Timer, limit_s: float, fn: Any, *args: Any) -> Any:
 
 # ---- the reward ----------------------------------------------------------------------------------------
 class _Served:
-    """The loaded reward and the record layout the parent last sent."""
+    """The loaded reward and the record layout the parent last sent: the scalar fields (packed after the call
+    header) and the array fields (float64, C order, one after the other) with their per-slot shapes."""
 
     def __init__(self, reward: HybridReward) -> None:
         self.reward = reward
-        self.shapes: tuple[tuple[int, ...], ...] = ()
-        self.sizes: tuple[int, ...] = ()
+        self.scalars: tuple[str, ...] = ()
+        self.arrays: tuple[tuple[str, int, int, tuple[int, ...]], ...] = ()
+        self.step = _STEP
+        self.size = 0
 
-    def set_layout(self, shapes: tuple[tuple[int, ...], ...]) -> None:
-        self.shapes = tuple(tuple(int(d) for d in s) for s in shapes)
-        self.sizes = tuple(math.prod(s) for s in self.shapes)
+    def set_layout(self, layout: tuple[tuple[str, ...], tuple[tuple[str, tuple[int, ...]], ...]]) -> None:
+        scalars, arrays = layout
+        self.scalars = tuple(scalars)
+        self.step = struct.Struct(_STEP.format + "d" * len(self.scalars))
+        spans, start = [], 0
+        for name, shape in arrays:
+            size = math.prod(shape)
+            spans.append((name, start, start + size, tuple(int(d) for d in shape)))
+            start += size
+        self.arrays = tuple(spans)
+        self.size = start
 
     def score(self, ctx: RewardContext) -> np.ndarray:
         """total (M,), global terms (G,), local terms (L*M,) of one slot, concatenated in the weights' order."""
@@ -282,30 +293,33 @@ class _Served:
 
 
 def _step_fields(served: _Served, payload: bytes) -> tuple[float, dict[str, Any]]:
-    limit_s, t, n_slots = _STEP.unpack_from(payload)
-    offset = _STEP.size
-    if len(payload) != offset + 8 * sum(served.sizes):
+    head = served.step
+    if len(payload) != head.size + 8 * served.size:
         raise _Failure("runtime", "the step record does not match the layout sent")
-    fields: dict[str, Any] = {"t": t, "n_slots": n_slots}
-    for name, shape, size in zip(STEP_ARRAY_FIELDS, served.shapes, served.sizes):
-        arr = np.frombuffer(payload, np.float64, size, offset)  # read-only: a view of immutable bytes
-        fields[name] = float(arr[0]) if shape == () else arr.reshape(shape)
-        offset += 8 * size
+    limit_s, t, n_slots, *scalars = head.unpack_from(payload)
+    fields: dict[str, Any] = dict(zip(served.scalars, scalars))
+    fields["t"], fields["n_slots"] = t, n_slots
+    flat = np.frombuffer(payload, np.float64, served.size, head.size)  # read-only: a view of immutable bytes
+    for name, start, stop, shape in served.arrays:
+        fields[name] = flat[start:stop].reshape(shape)
     return limit_s, fields
 
 
 def _episode_arrays(served: _Served, payload: bytes) -> tuple[float, int, dict[str, np.ndarray]]:
     limit_s, n_slots = _EPISODE.unpack_from(payload)
     offset = _EPISODE.size
-    if len(payload) != offset + 8 * n_slots * (2 + sum(served.sizes)):
+    if len(payload) != offset + 8 * n_slots * (2 + len(served.scalars) + served.size):
         raise _Failure("runtime", "the episode does not match the layout sent")
     arrays: dict[str, np.ndarray] = {}
     for name in ("t", "n_slots"):
         arrays[name] = np.frombuffer(payload, np.int64, n_slots, offset)
         offset += 8 * n_slots
-    for name, shape, size in zip(STEP_ARRAY_FIELDS, served.shapes, served.sizes):
-        arrays[name] = np.frombuffer(payload, np.float64, n_slots * size, offset).reshape((n_slots, *shape))
-        offset += 8 * n_slots * size
+    for name in served.scalars:
+        arrays[name] = np.frombuffer(payload, np.float64, n_slots, offset)
+        offset += 8 * n_slots
+    for name, start, stop, shape in served.arrays:
+        arrays[name] = np.frombuffer(payload, np.float64, n_slots * (stop - start), offset).reshape((n_slots, *shape))
+        offset += 8 * n_slots * (stop - start)
     return limit_s, n_slots, arrays
 
 

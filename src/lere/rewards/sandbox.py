@@ -13,6 +13,7 @@ answered out of protocol is killed; the next call starts a fresh one and loads t
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import pickle
@@ -43,7 +44,12 @@ STARTUP_GRACE_S = 60.0
 _HEADER = struct.Struct("<IB")
 _STEP = struct.Struct("<dqq")  # the worker's layouts (lere.rewards._worker)
 _EPISODE = struct.Struct("<dq")
-_DOUBLE = struct.Struct("<d")
+# StepRecord's float fields travel in the call's header, its arrays (float64, C order: StepRecord makes
+# them so) one after the other
+_SCALAR_FIELDS = tuple(f.name for f in dataclasses.fields(StepRecord) if f.name in STEP_ARRAY_FIELDS
+                       and f.type in ("float", float))
+_ARRAY_FIELDS = tuple(name for name in STEP_ARRAY_FIELDS if name not in _SCALAR_FIELDS)
+_STEP_HEAD = struct.Struct(_STEP.format + "d" * len(_SCALAR_FIELDS))
 _MAX_VERDICT = 1 << 16
 
 
@@ -248,8 +254,9 @@ class SandboxedReward(HybridReward):
         return values
 
     def _send_layout(self, shapes: tuple[tuple[int, ...], ...]) -> None:
+        """The arrays' per-slot shapes, sent when they change (a layout message has no answer)."""
         if shapes != self._shapes:
-            self._slot[0].send(b"Y", pickle.dumps(shapes))
+            self._slot[0].send(b"Y", pickle.dumps((_SCALAR_FIELDS, tuple(zip(_ARRAY_FIELDS, shapes)))))
             self._shapes = shapes
 
     def _error(self, exc: Exception, where: str, limit_s: float) -> RewardEvaluationError:
@@ -269,13 +276,13 @@ class SandboxedReward(HybridReward):
             raise ValueError(f"record must be a StepRecord, got {type(record).__name__}")
         limit_s = float(hybrid.STEP_TIME_LIMIT_S)  # read per call: a caller may change the module's limit
         n_uavs = int(record.q_act.shape[0])
-        values = [getattr(record, name) for name in STEP_ARRAY_FIELDS]
+        arrays = [getattr(record, name) for name in _ARRAY_FIELDS]
         try:
             self._worker()
-            self._send_layout(tuple(np.shape(v) for v in values))
-            payload = b"".join([_STEP.pack(limit_s, int(record.t), int(record.n_slots)),
-                                *(_DOUBLE.pack(v) if np.ndim(v) == 0 else np.ascontiguousarray(v, np.float64).data
-                                  for v in values)])
+            self._send_layout(tuple(a.shape for a in arrays))
+            payload = b"".join([_STEP_HEAD.pack(limit_s, int(record.t), int(record.n_slots),
+                                                *(getattr(record, name) for name in _SCALAR_FIELDS)),
+                                *(a.data for a in arrays)])
             out = self._values(b"S", payload, limit_s, n_uavs * (1 + len(self._lnames)) + len(self._gnames))
         except (WorkerFailure, _Verdict) as exc:
             raise self._error(exc, f"at slot t={record.t}", limit_s) from None
@@ -297,10 +304,11 @@ class SandboxedReward(HybridReward):
         width = n_uavs * (1 + len(self._lnames)) + len(self._gnames)
         try:
             self._worker()
-            self._send_layout(tuple(tuple(arrays[name].shape[1:]) for name in STEP_ARRAY_FIELDS))
+            self._send_layout(tuple(tuple(arrays[name].shape[1:]) for name in _ARRAY_FIELDS))
             payload = b"".join([_EPISODE.pack(limit_s, n_slots),
                                 *(np.ascontiguousarray(arrays[name], np.int64).data for name in ("t", "n_slots")),
-                                *(np.ascontiguousarray(arrays[name], np.float64).data for name in STEP_ARRAY_FIELDS)])
+                                *(np.ascontiguousarray(arrays[name], np.float64).data
+                                  for name in (*_SCALAR_FIELDS, *_ARRAY_FIELDS))])
             out = self._values(b"P", payload, limit_s * max(n_slots, 1), n_slots * width).reshape(n_slots, width)
         except _Verdict as exc:
             slot = exc.slot if exc.slot is not None else 0
