@@ -113,8 +113,9 @@ CORPUS = [
     ("lambda_rebind", HEAD + BODY + "global_terms = lambda ctx: {}\n", "signature", 10, "rebound"),
     ("runtime_error", variant('return {"S": ctx.no_such_field}'), "runtime", 6, "AttributeError"),
     ("zero_division", variant('x = 1 / 0\nreturn {"S": x}'), "runtime", 6, "ZeroDivisionError"),
-    ("mutate_record", variant('ctx.se[0] = 99.0\nreturn {"S": 0.0}'), "runtime", 6, "read-only"),
-    ("set_ctx_attribute", variant('ctx.se = 1\nreturn {"S": 0.0}'), "runtime", 6, "read-only"),
+    ("mutate_record", variant('ctx.se[0] = 99.0\nreturn {"S": 0.0}'), "static", 6, "item assignment into"),
+    ("mutate_record_alias", variant('se = ctx.se\nse[0] = 99.0\nreturn {"S": 0.0}'), "runtime", 7, "read-only"),
+    ("set_ctx_attribute", variant('ctx.se = 1\nreturn {"S": 0.0}'), "static", 6, "assigning to or deleting"),
     ("recursion", variant('return f(ctx)', head=HEAD + "\ndef f(x):\n    return f(x)\n"), "runtime", 5,
      "RecursionError"),
     ("unknown_name", variant('return {"S": os.getcwd()}'), "runtime", 6, "NameError"),
@@ -263,11 +264,11 @@ def test_rejection_is_picklable_and_descriptive() -> None:
         RewardRejected("bogus", "x")
 
 
-def test_mutation_is_caught_inside_the_child() -> None:
-    code = variant('ctx.se[0] = 99.0\nreturn {"S": 0.0}')
+def test_mutation_is_caught_inside_the_worker() -> None:
+    code = variant('se = ctx.se\nse[0] = 99.0\nreturn {"S": 0.0}')
     with pytest.raises(RewardRejected) as info:
         load_reward(code)
-    assert info.value.stage == "runtime" and "in-process" not in info.value.reason
+    assert info.value.stage == "runtime" and "read-only" in info.value.reason
 
 
 @pytest.mark.slow
@@ -315,10 +316,12 @@ def test_the_largest_allowed_weight_loads() -> None:
     load_reward(_weights_reward('{"global": {"se": 1e6}, "local": {"per": -1.0}}'))
 
 
-def test_a_finite_step_reward_whose_return_squared_overflows_is_rejected() -> None:
-    # 1e150 per step is finite, and so is its sum over 1e6 steps (1e156); the square (1e312) is not
-    with pytest.raises(RewardRejected, match=r"reaches 1e\+150; summed over 1000000 steps .* and squared .* "
-                                             "overflows") as exc:
-        load_reward(_weights_reward('{"global": {"se": 1.0}, "local": {"per": -1.0}}', value="1e150"))
+def test_values_beyond_the_stated_magnitude_are_rejected() -> None:
+    # MAX_REWARD = 1e9: summed over 1e6 steps and squared (1e30) it stays finite in float32; 1e100 does not
+    with pytest.raises(RewardRejected, match=r"global term 'se' = 1e\+100 is outside \[-1e\+09, 1e\+09\] \(summed "
+                                             r"over 1000000 steps.* overflows float32") as exc:
+        load_reward(_weights_reward('{"global": {"se": 1.0}, "local": {"per": -1.0}}', value="1e100"))
     assert exc.value.stage == "output"
-    load_reward(_weights_reward('{"global": {"se": 1.0}, "local": {"per": -1.0}}', value="1e140"))
+    load_reward(_weights_reward('{"global": {"se": 1.0}, "local": {"per": -1.0}}', value="1e9"))
+    with pytest.raises(RewardRejected, match=r"the weighted reward reaches 2e\+09, outside"):
+        load_reward(_weights_reward('{"global": {"se": 2.0}, "local": {"per": -1.0}}', value="1e9"))
