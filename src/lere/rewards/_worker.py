@@ -243,7 +243,7 @@ def _guarded(timer: _Timer, limit_s: float, fn: Any, *args: Any) -> Any:
         finally:
             timer.disarm()
     except _TimeLimit:
-        raise _Failure("timeout", f"did not return within {limit_s:g} s") from None
+        raise _Failure("timeout", "the call's timer fired") from None
     except MemoryError as exc:
         raise _Failure("memory", "exceeded its memory limit", _reward_line(exc)) from None
     except RecursionError as exc:
@@ -255,7 +255,7 @@ def _guarded(timer: _Timer, limit_s: float, fn: Any, *args: Any) -> Any:
         raise _Failure("runtime", f"{type(exc).__name__}: {text[:300] + '...' if len(text) > 300 else text}",
                        _reward_line(exc)) from None
     if timer.fired:  # the code swallowed the timer ('finally: return') and returned late
-        raise _Failure("timeout", f"did not return within {limit_s:g} s (and swallowed the time limit)")
+        raise _Failure("timeout", "the code swallowed the time limit and returned late")
     return result
 
 

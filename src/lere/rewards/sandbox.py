@@ -175,7 +175,7 @@ class SandboxedReward(HybridReward):
         except (WorkerFailure, _Verdict) as exc:
             self.close()
             stage = exc.stage if exc.stage in STAGES else "runtime"
-            raise RewardRejected(stage, self._memory_reason(stage, exc.reason), getattr(exc, "line", None)) from None
+            raise RewardRejected(stage, self._reason(stage, exc.reason), getattr(exc, "line", None)) from None
 
     @property
     def protections(self) -> dict[str, str]:
@@ -199,8 +199,13 @@ class SandboxedReward(HybridReward):
         return f"SandboxedReward({self._name!r}, global={dict(self._wg)}, local={dict(self._wl)})"
 
     # ---- the worker --------------------------------------------------------------------------------------
-    def _memory_reason(self, stage: str, reason: str) -> str:
-        return f"the reward exceeded the {self._memory_mb:g} MB memory limit" if stage == "memory" else reason
+    def _reason(self, stage: str, reason: str) -> str:
+        """The reason as the caller reads it: the memory limit and the load limit named."""
+        if stage == "memory":
+            return f"the reward exceeded the {self._memory_mb:g} MB memory limit"
+        if stage == "timeout" and not reason.startswith("did not return"):
+            return f"did not return within {self._load_limit_s:g} s on the check records ({reason})"
+        return reason
 
     def _start(self, records: list[dict[str, Any]]) -> RewardWorker:
         worker = RewardWorker(self._memory_mb)
@@ -267,7 +272,7 @@ class SandboxedReward(HybridReward):
         if stage == "timeout":
             reason = f"did not return within {limit_s:g} s per step and was stopped ({reason})"
         text = f" (line {line})" if line is not None else ""
-        return RewardEvaluationError(f"reward {self._name!r} {where}{text}: {self._memory_reason(stage, reason)}")
+        return RewardEvaluationError(f"reward {self._name!r} {where}{text}: {self._reason(stage, reason)}")
 
     # ---- the interface -----------------------------------------------------------------------------------
     def evaluate(self, record: StepRecord) -> RewardBreakdown:
