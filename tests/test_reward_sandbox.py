@@ -189,6 +189,22 @@ def test_sandboxed_numbers_are_the_in_process_ones_bit_for_bit(name: str) -> Non
     sandboxed.close()
 
 
+def test_records_of_several_episodes_are_scored_in_one_round_trip() -> None:
+    from lere.rewards import score_steps
+
+    sandboxed = load_reward(NAMED_REWARDS["lere_r3"], name="lere_r3")
+    records = synthetic_records(5, seed=31)
+    calls = []
+    request = sandboxed._slot[0].request
+    sandboxed._slot[0].request = lambda *a: calls.append(a[0]) or request(*a)
+    scored = score_steps(sandboxed, records)
+    assert calls == [b"P"]
+    for record, (rewards, breakdown) in zip(records, scored):
+        assert rewards.tobytes() == get_reward("lere_r3").evaluate(record).total.tobytes()
+        assert breakdown.global_terms == get_reward("lere_r3").evaluate(record).global_terms
+    sandboxed.close()
+
+
 def test_env_rewards_are_identical_with_a_sandboxed_reward() -> None:
     from lere.config import ScenarioConfig
     from lere.env import UavCellFreeEnv

@@ -31,7 +31,7 @@ from lere.env.uav_env import UavCellFreeEnv, step_info
 from lere.flight import QuadState, draw_disturbances, execute_fm, execute_im
 from lere.radio import channel_statistics_batch
 from lere.record import StepRecord
-from lere.rewards import score_step
+from lere.rewards import score_steps
 
 __all__ = ["UavCellFreeVecEnv"]
 
@@ -85,7 +85,7 @@ class UavCellFreeVecEnv:
         done (E,), infos: a tuple of E ``UavCellFreeEnv.step_arrays`` info dicts), :meth:`step_records`
         scored with the env's ``reward``."""
         obs, records, done = self.step_records(actions)
-        scored = [score_step(self.reward, record) for record in records]
+        scored = score_steps(self.reward, records)
         return (obs, np.stack([r for r, _ in scored]), done,
                 tuple(step_info(record, b) for record, (_, b) in zip(records, scored)))
 

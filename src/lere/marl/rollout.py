@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from lere.env.uav_env import step_info
-from lere.rewards import score_step
+from lere.rewards import score_step, score_steps
 
 __all__ = ["Transition", "Rollout", "run_episode", "run_episodes_batched", "run_policy_episode", "episode_seed",
            "seed_everything", "buffer_rng", "periodic_test_seeds"]
@@ -109,8 +109,8 @@ def run_episodes_batched(vec: Any, act: Callable[[np.ndarray], np.ndarray], seed
     def record(t: int, obs: np.ndarray, actions: np.ndarray, result: tuple[Any, ...]) -> bool:
         next_obs, records, dones = result
         if on_step is not None:
-            for e, step_record in enumerate(records):
-                rewards, breakdown = score_step(reward, step_record)
+            # all E records in one call (one round trip to a sandboxed reward's worker); scoring is pure
+            for e, (step_record, (rewards, breakdown)) in enumerate(zip(records, score_steps(reward, records))):
                 on_step(e, Transition(t, obs[e], actions[e], rewards, next_obs[e], bool(dones[e]),
                                       step_info(step_record, breakdown)))
         return bool(dones.all())  # truncation after T slots: all sub-episodes end together

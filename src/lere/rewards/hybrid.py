@@ -16,7 +16,7 @@ import signal
 import threading
 import time
 import traceback
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -29,7 +29,7 @@ from lere.rewards.context import RewardContext
 from lere.rewards.screening import MAX_REWARD, RewardRejected, check_magnitudes, check_terms, exec_restricted, screen_static
 
 __all__ = ["HybridReward", "RewardBreakdown", "EpisodeScores", "RewardEvaluationError", "STEP_TIME_LIMIT_S",
-           "score_step"]
+           "score_step", "score_steps"]
 
 Weights = Mapping[str, Mapping[str, float]]
 
@@ -114,7 +114,18 @@ def score_step(reward: Any, record: StepRecord) -> tuple[np.ndarray, Any]:
 
     Any object with ``evaluate(record)`` returning a ``.total`` of shape (M,) is a reward; a total of another
     shape, or with NaN / inf, raises ValueError naming the reward."""
-    breakdown = reward.evaluate(record)
+    return _checked(reward, record, reward.evaluate(record))
+
+
+def score_steps(reward: Any, records: Sequence[StepRecord]) -> list[tuple[np.ndarray, Any]]:
+    """:func:`score_step` of each record; a reward with ``evaluate_many`` (a sandboxed one: one round trip to
+    its worker for all of them) scores them at once."""
+    many = getattr(reward, "evaluate_many", None)
+    breakdowns = many(records) if many is not None else [reward.evaluate(record) for record in records]
+    return [_checked(reward, record, b) for record, b in zip(records, breakdowns)]
+
+
+def _checked(reward: Any, record: StepRecord, breakdown: Any) -> tuple[np.ndarray, Any]:
     rewards = np.array(breakdown.total, dtype=np.float64)
     n_agents = record.q_act.shape[0]
     if rewards.shape != (n_agents,) or not np.all(np.isfinite(rewards)):
@@ -223,6 +234,10 @@ class HybridReward:
         total, g, loc = self._scores(RewardContext.from_record(record), STEP_TIME_LIMIT_S)
         total.setflags(write=False)
         return RewardBreakdown(total=total, global_terms=g, local_terms=loc, weights=self._weights)
+
+    def evaluate_many(self, records: Sequence[StepRecord]) -> list[RewardBreakdown]:
+        """:meth:`evaluate` of each record (one slot of several episodes)."""
+        return [self.evaluate(record) for record in records]
 
     def score_episode(self, episode: EpisodeRecord) -> EpisodeScores:
         """Re-score a logged episode: (T, M) rewards, (T,) global and (T, M) local component arrays."""

@@ -298,14 +298,9 @@ class SandboxedReward(HybridReward):
             local_terms={k: local[i * n_uavs:(i + 1) * n_uavs] for i, k in enumerate(self._lnames)},
             weights=self._weights)
 
-    def score_episode(self, episode: EpisodeRecord) -> EpisodeScores:
-        """Re-score a logged episode in the worker: one round trip for all its slots."""
-        if not isinstance(episode, EpisodeRecord):
-            raise ValueError(f"episode must be an EpisodeRecord, got {type(episode).__name__}")
+    def _rows(self, arrays: dict[str, np.ndarray], n_slots: int, n_uavs: int, what: str) -> np.ndarray:
+        """The worker's (T, M + G + L*M) values for stacked slots: one round trip."""
         limit_s = float(hybrid.STEP_TIME_LIMIT_S)
-        arrays = episode.arrays
-        n_slots = len(episode)
-        n_uavs = int(arrays["q_act"].shape[1])
         width = n_uavs * (1 + len(self._lnames)) + len(self._gnames)
         try:
             self._worker()
@@ -314,12 +309,37 @@ class SandboxedReward(HybridReward):
                                 *(np.ascontiguousarray(arrays[name], np.int64).data for name in ("t", "n_slots")),
                                 *(np.ascontiguousarray(arrays[name], np.float64).data
                                   for name in (*_SCALAR_FIELDS, *_ARRAY_FIELDS))])
-            out = self._values(b"P", payload, limit_s * max(n_slots, 1), n_slots * width).reshape(n_slots, width)
+            return self._values(b"P", payload, limit_s * max(n_slots, 1), n_slots * width).reshape(n_slots, width)
         except _Verdict as exc:
-            slot = exc.slot if exc.slot is not None else 0
+            slot = exc.slot if exc.slot is not None and 0 <= exc.slot < n_slots else 0
             raise self._error(exc, f"at slot t={int(arrays['t'][slot])}", limit_s) from None
         except WorkerFailure as exc:
-            raise self._error(exc, f"scoring {n_slots} slots", limit_s) from None
+            raise self._error(exc, what, limit_s) from None
+
+    def evaluate_many(self, records: Sequence[StepRecord]) -> list[RewardBreakdown]:
+        """:meth:`evaluate` of each record (one slot of several episodes) in one round trip."""
+        records = list(records)
+        if len(records) < 2 or len({r.q_act.shape + r.se.shape for r in records}) > 1:
+            return [self.evaluate(record) for record in records]
+        arrays = {name: np.stack([getattr(r, name) for r in records]) for name in STEP_ARRAY_FIELDS}
+        arrays["t"] = np.array([r.t for r in records], dtype=np.int64)
+        arrays["n_slots"] = np.array([r.n_slots for r in records], dtype=np.int64)
+        n_uavs = int(records[0].q_act.shape[0])
+        rows = self._rows(arrays, len(records), n_uavs, f"scoring {len(records)} step records")
+        n_global = len(self._gnames)
+        return [RewardBreakdown(
+            total=row[:n_uavs], global_terms=dict(zip(self._gnames, row[n_uavs:n_uavs + n_global].tolist())),
+            local_terms={k: row[n_uavs + n_global + i * n_uavs:n_uavs + n_global + (i + 1) * n_uavs]
+                         for i, k in enumerate(self._lnames)},
+            weights=self._weights) for row in rows]
+
+    def score_episode(self, episode: EpisodeRecord) -> EpisodeScores:
+        """Re-score a logged episode in the worker: one round trip for all its slots."""
+        if not isinstance(episode, EpisodeRecord):
+            raise ValueError(f"episode must be an EpisodeRecord, got {type(episode).__name__}")
+        n_slots = len(episode)
+        n_uavs = int(episode.arrays["q_act"].shape[1])
+        out = self._rows(dict(episode.arrays), n_slots, n_uavs, f"scoring {n_slots} slots")
         n_global = len(self._gnames)
         return EpisodeScores(
             rewards=out[:, :n_uavs].copy(),
