@@ -242,7 +242,7 @@ class _Run:
     # ---- feedback and selection ----------------------------------------------------------------
     def summarize(self, r: int, cands: list[Candidate]) -> dict[str, Any]:
         from lere.record import EpisodeRecord
-        from lere.rewards.loader import load_reward
+        from lere.rewards.loader import reward_from_code
 
         ok = [c for c in cands if c.outcome is not None and c.outcome["status"] == "ok"]
         best = max(ok, key=lambda c: (c.outcome["S_ep"], -c.outcome["PER_ep"], -c.index)) if ok else None
@@ -275,7 +275,7 @@ class _Run:
                 fb.update(self.method.reflection(best.name, o["evaluations"]))
             records = [EpisodeRecord.load(best.folder / "job" / p) for p in o.get("eval_records", [])]
             if records:
-                reward = load_reward(best.code, name=best.name)
+                reward = reward_from_code(best.code, name=best.name)
                 fb["micro"] = micro_feedback(best.name, reward, records, self.evo.micro_samples)
                 texts["micro"] = fb["micro"]["text"]
             best_record = {"name": best.name, "code": best.code, "S_ep": o["S_ep"], "PER_ep": o["PER_ep"],

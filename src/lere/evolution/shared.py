@@ -39,7 +39,7 @@ def train_group(job: TrainJob) -> dict[str, Any]:
     from lere.marl.rollout import (Transition, buffer_rng, episode_seed, periodic_test_seeds, run_episode,
                                    seed_everything)
     from lere.rewards.terms import EpisodeTermStats
-    from lere.rewards import load_reward, score_step
+    from lere.rewards import reward_from_code, score_step
 
     if not job.members:
         raise ValueError("job.members: a group job needs at least one member")
@@ -47,7 +47,7 @@ def train_group(job: TrainJob) -> dict[str, Any]:
     if mc.num_envs != 1:
         raise ValueError(f"MaddpgConfig.num_envs = {mc.num_envs}: relabelled group training steps one env whose "
                          "episodes rotate over the candidates; set num_envs = 1 or EvolutionConfig.relabel = false")
-    rewards = [load_reward(code, name=name) for name, code, _ in job.members]
+    rewards = [reward_from_code(code, name=name) for name, code, _ in job.members]
     k_n = len(rewards)
     # the seeding of lere.marl.train, so that a group of one reproduces independent training
     seed_everything(job.seed, threads=1)

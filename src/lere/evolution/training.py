@@ -34,9 +34,9 @@ def evaluation_entry(row: dict[str, Any], weights: Any) -> dict[str, Any]:
 def train_candidate(job: TrainJob) -> dict[str, Any]:
     """Train MADDPG on the job's reward, evaluate the policy on the test seeds, save the episodes."""
     from lere.marl import evaluate, train
-    from lere.rewards.loader import load_reward
+    from lere.rewards.loader import reward_from_code
 
-    reward = load_reward(job.reward_code, name=job.name)
+    reward = reward_from_code(job.reward_code, name=job.name)
     out = Path(job.out)
     train_dir = out / "train"
     if train_dir.is_dir() and not (train_dir / "run.json").is_file():

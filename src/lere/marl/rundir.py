@@ -188,7 +188,7 @@ def _as_random_state(state: Any) -> tuple:
 
 def stored_reward(run_dir: Path, meta: Mapping[str, Any]) -> Any:
     """The reward a run was trained with: its name if built in, else its stored code."""
-    from lere.rewards import NAMED_REWARDS, get_reward, load_reward
+    from lere.rewards import NAMED_REWARDS, get_reward, reward_from_code
 
     name = meta["reward"]
     if name in NAMED_REWARDS:
@@ -197,4 +197,4 @@ def stored_reward(run_dir: Path, meta: Mapping[str, Any]) -> Any:
     if not path.is_file():
         raise FileNotFoundError(f"run {str(run_dir)!r} used reward {name!r} without stored code (no reward.py); "
                                 "pass the reward object again")
-    return load_reward(path.read_text(encoding="utf-8"), name=name)
+    return reward_from_code(path.read_text(encoding="utf-8"), name=name)

@@ -54,12 +54,12 @@ def resolve_reward(reward: Any) -> Any:
     """A reward object from a name (``lere.rewards.NAMED_REWARDS``), reward code text, or an object
     with ``evaluate(record)`` (returned as is)."""
     if isinstance(reward, str):
-        from lere.rewards import NAMED_REWARDS, get_reward, load_reward
+        from lere.rewards import NAMED_REWARDS, get_reward, reward_from_code
 
         if reward in NAMED_REWARDS:
             return get_reward(reward)
         if "\n" in reward or "def " in reward:
-            return load_reward(reward)
+            return reward_from_code(reward)
         raise ValueError(f"unknown reward {reward!r}; valid names: {sorted(NAMED_REWARDS)} (or pass reward code "
                          "text / a reward object)")
     if callable(getattr(reward, "evaluate", None)):

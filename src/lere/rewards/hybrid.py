@@ -26,7 +26,14 @@ import numpy as np
 
 from lere.record import EpisodeRecord, StepRecord
 from lere.rewards.context import RewardContext
-from lere.rewards.screening import MAX_REWARD, RewardRejected, check_magnitudes, check_terms, exec_restricted, screen_static
+from lere.rewards.screening import (
+    MAX_REWARD,
+    RewardRejected,
+    check_magnitudes,
+    check_terms,
+    exec_restricted,
+    screen_static,
+)
 
 __all__ = ["HybridReward", "RewardBreakdown", "EpisodeScores", "RewardEvaluationError", "STEP_TIME_LIMIT_S",
            "score_step", "score_steps"]
@@ -199,7 +206,8 @@ class HybridReward:
             total = np.full(n_uavs, shared)
             in_range = True
         # a comparison with NaN is False, so this also rejects non-finite values
-        if not (in_range and all(abs(v) <= MAX_REWARD for v in g.values()) and (np.abs(total) <= MAX_REWARD).all()):
+        in_range = in_range and all(abs(v) <= MAX_REWARD for v in g.values())
+        if not (in_range and (np.abs(total) <= MAX_REWARD).all()):
             check_terms(g, loc, self._weights, n_uavs)  # names a non-finite component
             check_magnitudes(g, loc, total)  # names one out of range
         return total, g, loc

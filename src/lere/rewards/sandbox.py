@@ -1,4 +1,6 @@
-"""Reward code in its own process: :class:`SandboxedReward` and its :class:`RewardWorker` (docs/design.md "Reward sandbox").
+"""Reward code in its own process: :class:`SandboxedReward` and its :class:`RewardWorker`.
+
+See docs/design.md "Reward sandbox" (the threat model).
 
 :func:`lere.rewards.load_reward` returns a :class:`SandboxedReward`: a :class:`~lere.rewards.HybridReward`
 whose code is loaded, checked and evaluated only in a persistent worker process
