@@ -156,53 +156,79 @@ def _batched_steps(cfg, reward, quick: bool) -> None:
         print(f"  {n_envs:>3}{n_envs / batched:>17.0f}{n_envs / sequential:>20.0f}{sequential / batched:>7.2f}x")
 
 
+def _cpu_seconds(pid: int) -> float:
+    """CPU time a process has used [s], user + system, from /proc (Linux, in clock ticks; NaN elsewhere)."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()  # after the command name, which may hold spaces
+    except OSError:
+        return float("nan")
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def _reward_share(cfg, quick: bool) -> None:
     """The reward's share of an FM step, in-process against sandboxed: two envs on the same seeds and actions,
     stepped alternately (so load changes hit both alike); each step's reward time is timed inside it by wrapping
-    ``evaluate``. Also checks that the two give the same rewards, bit for bit."""
+    ``evaluate``. Wall time waits for the scheduler whenever the worker must be woken on a busy machine, so the CPU
+    time (this process's, plus the worker's from /proc) is reported too. Also checks that the two give the same
+    rewards, bit for bit."""
     from lere.env import UavCellFreeEnv
     from lere.rewards import NAMED_REWARDS, get_reward, load_reward
 
     class Timed:
-        """``evaluate`` of ``reward`` with its wall time kept."""
+        """``evaluate`` of ``reward`` with its wall and CPU time kept."""
 
         def __init__(self, reward) -> None:
-            self.reward, self.name, self.last = reward, reward.name, 0.0
+            self.reward, self.name, self.wall, self.cpu = reward, reward.name, 0.0, 0.0
 
         def evaluate(self, record):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             out = self.reward.evaluate(record)
-            self.last = time.perf_counter() - t0
+            self.wall, self.cpu = time.perf_counter() - t0, time.process_time() - c0
             return out
 
     sandboxed = load_reward(NAMED_REWARDS["lere_opt"], name="lere_opt")
-    rewards = {"in-process": Timed(get_reward("lere_opt")), "sandboxed": Timed(sandboxed)}
+    rewards = {"in-process": Timed(get_reward("lere_opt")), "sandboxed (worker)": Timed(sandboxed)}
     envs = {k: UavCellFreeEnv(cfg, motion="fm", reward=r) for k, r in rewards.items()}
     for env in envs.values():
         env.reset_arrays(seed=7)
     rng = np.random.default_rng(8)
     rows, same = [], True
-    for _ in range(60 if quick else 400):
+    n_steps = 60 if quick else 400
+    worker_cpu = -_cpu_seconds(sandboxed.worker_pid)
+    for _ in range(n_steps):
         if envs["in-process"].t >= cfg.episode_length:
             for env in envs.values():
                 env.reset_arrays()
         a = rng.uniform(-1, 1, (cfg.n_uavs, envs["in-process"].action_dim))
         row, out = [], []
         for key, env in envs.items():
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             out.append(env.step_arrays(a)[1])
-            row += [time.perf_counter() - t0, rewards[key].last]
+            row += [time.perf_counter() - t0, rewards[key].wall, time.process_time() - c0, rewards[key].cpu]
         same &= np.array_equal(out[0], out[1])
         rows.append(row)
-    step_in, rew_in, step_sb, rew_sb = np.median(np.array(rows), axis=0)
-    print(f"\nreward share of an FM step (lere_opt, R={cfg.radio.realizations}; medians of {len(rows)} steps each, "
-          f"stepped alternately)")
-    print(f"  {'reward evaluated':<22}{'step ms':>9}{'reward ms':>11}{'share':>8}")
-    for key, step, rew in (("in-process", step_in, rew_in), ("sandboxed (worker)", step_sb, rew_sb)):
-        print(f"  {key:<22}{step * 1e3:>9.3f}{rew * 1e3:>11.3f}{rew / step:>8.1%}")
-    status = "met" if rew_sb / step_sb <= REWARD_SHARE_TARGET else "MISSED"
-    print(f"rewards bit-identical: {same}; target: sandboxed reward <= {REWARD_SHARE_TARGET:.0%} of the step "
-          f"({status}); worker: {sandboxed.protections}")
+    worker_cpu = (worker_cpu + _cpu_seconds(sandboxed.worker_pid)) / n_steps  # mean: /proc counts in whole runs
+    med = np.median(np.array(rows), axis=0)
+    mean = np.mean(np.array(rows), axis=0)
+    print(f"\nreward share of an FM step (lere_opt, R={cfg.radio.realizations}; {n_steps} steps each, stepped "
+          "alternately; wall: medians, CPU: means, the worker's included)")
+    print(f"  {'reward evaluated':<22}{'step ms':>9}{'reward ms':>11}{'share':>8}{'CPU step':>10}{'CPU reward':>12}"
+          f"{'share':>8}")
+    shares = {}
+    for i, key in enumerate(envs):
+        step, rew = med[4 * i], med[4 * i + 1]
+        extra = worker_cpu if i == 1 else 0.0
+        cpu_step, cpu_rew = mean[4 * i + 2] + extra, mean[4 * i + 3] + extra
+        shares[key] = (rew / step, cpu_rew / cpu_step)
+        print(f"  {key:<22}{step * 1e3:>9.3f}{rew * 1e3:>11.3f}{rew / step:>8.1%}{cpu_step * 1e3:>10.3f}"
+              f"{cpu_rew * 1e3:>12.3f}{cpu_rew / cpu_step:>8.1%}")
+    wall_share, cpu_share = shares["sandboxed (worker)"]
+    print(f"rewards bit-identical: {same}; target: sandboxed reward <= {REWARD_SHARE_TARGET:.0%} of the step: "
+          f"wall {'met' if wall_share <= REWARD_SHARE_TARGET else 'MISSED'}, CPU "
+          f"{'met' if cpu_share <= REWARD_SHARE_TARGET else 'MISSED'}; load average "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    print(f"worker: {sandboxed.protections}")
     sandboxed.close()
 
 

@@ -242,7 +242,8 @@ def _guarded(timer: _Timer, limit_s: float, fn: Any, *args: Any) -> Any:
             result = fn(*args)
         finally:
             timer.disarm()
-    except _TimeLimit:
+    except _TimeLimit:  # it may have fired inside the 'finally' above, before the timer was disarmed
+        timer.disarm()
         raise _Failure("timeout", "the call's timer fired") from None
     except MemoryError as exc:
         raise _Failure("memory", "exceeded its memory limit", _reward_line(exc)) from None
