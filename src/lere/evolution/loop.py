@@ -242,7 +242,7 @@ class _Run:
     # ---- feedback and selection ----------------------------------------------------------------
     def summarize(self, r: int, cands: list[Candidate]) -> dict[str, Any]:
         from lere.record import EpisodeRecord
-        from lere.rewards.loader import reward_from_code
+        from lere.rewards import reward_from_code
 
         ok = [c for c in cands if c.outcome is not None and c.outcome["status"] == "ok"]
         best = max(ok, key=lambda c: (c.outcome["S_ep"], -c.outcome["PER_ep"], -c.index)) if ok else None

@@ -34,7 +34,7 @@ def evaluation_entry(row: dict[str, Any], weights: Any) -> dict[str, Any]:
 def train_candidate(job: TrainJob) -> dict[str, Any]:
     """Train MADDPG on the job's reward, evaluate the policy on the test seeds, save the episodes."""
     from lere.marl import evaluate, train
-    from lere.rewards.loader import reward_from_code
+    from lere.rewards import reward_from_code
 
     reward = reward_from_code(job.reward_code, name=job.name)
     out = Path(job.out)

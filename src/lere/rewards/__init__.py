@@ -30,13 +30,12 @@ from lere.rewards.hybrid import (
     score_step,
     score_steps,
 )
-from lere.rewards.library import NAMED_REWARDS, REWARD_ALIASES, get_reward
+from lere.rewards.library import NAMED_REWARDS, REWARD_ALIASES, get_reward, reward_from_code
 from lere.rewards.loader import (
     DEFAULT_MEMORY_MB,
     DEFAULT_TIMEOUT_S,
     default_check_records,
     load_reward,
-    reward_from_code,
 )
 from lere.rewards.module import RewardModule, parse_reward_module
 from lere.rewards.sandbox import SandboxedReward

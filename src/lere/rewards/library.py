@@ -12,9 +12,9 @@ from importlib import resources
 from types import MappingProxyType
 
 from lere.rewards.hybrid import HybridReward
-from lere.rewards.loader import load_trusted
+from lere.rewards.loader import load_reward, load_trusted
 
-__all__ = ["NAMED_REWARDS", "REWARD_ALIASES", "get_reward"]
+__all__ = ["NAMED_REWARDS", "REWARD_ALIASES", "get_reward", "reward_from_code"]
 
 _FILES = ("human", "eureka", "lere_r0", "lere_r1", "lere_r2", "lere_r3", "only_global", "only_local")
 REWARD_ALIASES = MappingProxyType({"lere_opt": "lere_r2"})
@@ -36,3 +36,11 @@ def get_reward(name: str) -> HybridReward:
     if not isinstance(name, str) or name not in NAMED_REWARDS:
         raise ValueError(f"unknown reward {name!r}; valid names: {sorted(NAMED_REWARDS)}")
     return load_trusted(NAMED_REWARDS[name], name=name)
+
+
+def reward_from_code(text: str, name: str | None = None) -> HybridReward:
+    """Reward code text as a reward: exactly one of the project's own texts (:data:`NAMED_REWARDS`, e.g. a
+    reproduction job's) in-process, any other code in its own worker (:func:`~lere.rewards.load_reward`)."""
+    if isinstance(text, str) and text in NAMED_REWARDS.values():
+        return load_trusted(text, name or "custom")
+    return load_reward(text, name=name)

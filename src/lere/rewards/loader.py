@@ -5,7 +5,7 @@ candidate in its own worker process (:mod:`lere.rewards.sandbox`, docs/design.md
 check records (by default ``synthetic_records(8, 4, 10, seed=0)``), and that same worker then evaluates
 the reward for as long as it is used: the code never runs in the calling process. :func:`load_trusted`
 is the in-process path of the project's own reward texts (:data:`lere.rewards.NAMED_REWARDS`);
-:func:`reward_from_code` picks between the two for a job's code text.
+:func:`lere.rewards.library.reward_from_code` picks between the two for a job's code text.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from lere.rewards.sandbox import STARTUP_GRACE_S, SandboxedReward
 from lere.rewards.screening import RewardRejected, exec_restricted, screen_static
 from lere.rewards.synthetic import synthetic_records
 
-__all__ = ["load_reward", "load_trusted", "reward_from_code", "default_check_records", "DEFAULT_TIMEOUT_S",
+__all__ = ["load_reward", "load_trusted", "default_check_records", "DEFAULT_TIMEOUT_S",
            "DEFAULT_MEMORY_MB", "STARTUP_GRACE_S"]
 
 DEFAULT_TIMEOUT_S = 5.0
@@ -81,12 +81,3 @@ def load_trusted(text: str, name: str) -> HybridReward:
             raise RewardRejected("runtime", f"check failed: {exc}") from None
     return reward
 
-
-def reward_from_code(text: str, name: str | None = None) -> HybridReward:
-    """Reward code text as a reward: exactly one of the project's own texts (:data:`lere.rewards.NAMED_REWARDS`,
-    e.g. a reproduction job's) in-process, any other code in its own worker (:func:`load_reward`)."""
-    from lere.rewards.library import NAMED_REWARDS  # the library loads its texts through this module
-
-    if isinstance(text, str) and text in NAMED_REWARDS.values():
-        return load_trusted(text, name or "custom")
-    return load_reward(text, name=name)

@@ -35,7 +35,7 @@ import numpy as np
 from lere.record import STEP_ARRAY_FIELDS, EpisodeRecord, StepRecord
 from lere.rewards import hybrid
 from lere.rewards.hybrid import EpisodeScores, HybridReward, RewardBreakdown, RewardEvaluationError
-from lere.rewards.screening import MAX_REWARD, STAGES, RewardRejected, ScreenedCode
+from lere.rewards.screening import MAX_REWARD, STAGES, RewardRejected, ScreenedCode, screen_static
 
 __all__ = ["SandboxedReward", "RewardWorker", "WorkerFailure", "KILL_GRACE_S", "STARTUP_GRACE_S"]
 
@@ -195,7 +195,7 @@ class SandboxedReward(HybridReward):
         _close(self._slot)
 
     def __reduce__(self) -> tuple[Any, ...]:
-        return (_restore_sandboxed, (self._name, self._source, self._memory_mb))
+        return (_restore_sandboxed, (self._name, self._source, self._load_limit_s, self._memory_mb))
 
     def __repr__(self) -> str:
         return f"SandboxedReward({self._name!r}, global={dict(self._wg)}, local={dict(self._wl)})"
@@ -375,8 +375,7 @@ def _unreachable(ctx: Any) -> Any:
     raise RuntimeError("a sandboxed reward's code runs in its worker process only")
 
 
-def _restore_sandboxed(name: str, source: str, memory_mb: float) -> SandboxedReward:
-    """Unpickling: load the code again, into a worker of this process."""
-    from lere.rewards.loader import load_reward
-
-    return load_reward(source, name=name, memory_mb=memory_mb)
+def _restore_sandboxed(name: str, source: str, timeout_s: float, memory_mb: float) -> SandboxedReward:
+    """Unpickling: the static stages again and the module body in a worker of this process (the checks on
+    records passed when the reward was first loaded)."""
+    return SandboxedReward(name, screen_static(source), (), timeout_s, memory_mb)
