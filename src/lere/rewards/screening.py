@@ -186,9 +186,11 @@ def _check_node(node: ast.AST) -> None:
             raise RewardRejected("static", f"item assignment into the attribute '.{node.value.attr}' is not "
                                            "allowed (reward code may not change modules or records)", line)
     elif isinstance(node, ast.Constant) and type(node.value) is int and abs(node.value) > MAX_INT_LITERAL:
-        digits = int(node.value.bit_length() * math.log10(2)) + 1  # str() of a huge int is itself refused
-        raise RewardRejected("static", f"an integer literal of about {digits} digits is too large (at most "
-                                       f"{MAX_INT_LITERAL:.3g} in magnitude)", line)
+        value = abs(node.value)
+        # str() refuses ints beyond 4300 digits, which a hexadecimal literal can reach
+        size = f"{len(str(value))} digits" if value.bit_length() <= 4000 else f"{value.bit_length()} bits"
+        raise RewardRejected("static", f"an integer literal of {size} is too large (at most {MAX_INT_LITERAL:.3g} in "
+                                       "magnitude)", line)
     elif isinstance(node, ast.ExceptHandler) and node.type is None:
         raise RewardRejected("static", "a bare 'except:' is not allowed; catch specific exceptions", line)
     elif isinstance(node, (ast.FunctionDef, ast.Lambda)):
