@@ -1,12 +1,14 @@
 """The hybrid reward template r_m = sum_i wg_i G_i + sum_j wl_j L_jm, keeping every component per agent.
 
-A :class:`HybridReward` wraps screened reward code (see :func:`lere.rewards.load_reward`): the code
-returns the component values, the engine applies the weights, so feedback (macro, micro, RLAC) sees
-each term separately.
+A :class:`HybridReward` wraps screened reward code: the code returns the component values, the engine
+applies the weights (:meth:`HybridReward.combine`, which also bounds every value by
+:data:`~lere.rewards.screening.MAX_REWARD`), so feedback (macro, micro, RLAC) sees each term separately.
+This class evaluates in-process (the project's own rewards, :func:`lere.rewards.get_reward`); loaded reward
+code is a :class:`lere.rewards.SandboxedReward`, the same interface evaluated in a worker process.
 
-Every evaluation of the reward code runs under a wall-clock limit (:data:`STEP_TIME_LIMIT_S`, a
-SIGALRM timer, in the main thread): screening runs the code on a few records only, so code that
-loops after many calls (a call counter in a module-level list) passes it and would hang training.
+Every evaluation runs under a per-step wall-clock limit (:data:`STEP_TIME_LIMIT_S`; in-process a SIGALRM
+timer in the main thread, in the worker its timer and the parent's deadline): screening runs the code on a
+few records only, so code that loops after many calls (a call counter in a module-level list) passes it.
 """
 
 from __future__ import annotations

@@ -8,7 +8,8 @@ literal ``WEIGHTS`` with finite values of magnitude at most :data:`MAX_WEIGHT`),
 arrays, every value and weighted reward within :data:`MAX_REWARD`), in the reward's worker process
 (:mod:`lere.rewards.sandbox`).
 
-The static rules are what make the restricted in-process execution safe: no name or attribute that
+The static rules are the first layer under the restricted execution (in the reward's worker, docs/design.md
+"Reward sandbox"; in-process for the project's own rewards): no name or attribute that
 starts with ``_`` (so no ``__class__`` walk, no ``ctx._ctx``), no ``eval``/``exec``/``open``/``getattr``
 ..., imports of ``numpy`` and ``math`` only, no numpy file, ctypes or global-state entry points
 (``np.load``, ``np.ctypeslib``, ``np.seterr``, ``arr.setflags`` ...), no attribute named like a stdlib
