@@ -1,12 +1,14 @@
 """The hybrid reward template r_m = sum_i wg_i G_i + sum_j wl_j L_jm, keeping every component per agent.
 
-A :class:`HybridReward` wraps screened reward code (see :func:`lere.rewards.load_reward`): the code
-returns the component values, the engine applies the weights, so feedback (macro, micro, RLAC) sees
-each term separately.
+A :class:`HybridReward` wraps screened reward code: the code returns the component values, the engine
+applies the weights (:meth:`HybridReward.combine`, which also bounds every value by
+:data:`~lere.rewards.screening.MAX_REWARD`), so feedback (macro, micro, RLAC) sees each term separately.
+This class evaluates in-process (the project's own rewards, :func:`lere.rewards.get_reward`); loaded reward
+code is a :class:`lere.rewards.SandboxedReward`, the same interface evaluated in a worker process.
 
-Every evaluation of the reward code runs under a wall-clock limit (:data:`STEP_TIME_LIMIT_S`, a
-SIGALRM timer, in the main thread): screening runs the code on a few records only, so code that
-loops after many calls (a call counter in a module-level list) passes it and would hang training.
+Every evaluation runs under a per-step wall-clock limit (:data:`STEP_TIME_LIMIT_S`; in-process a SIGALRM
+timer in the main thread, in the worker its timer and the parent's deadline): screening runs the code on a
+few records only, so code that loops after many calls (a call counter in a module-level list) passes it.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import signal
 import threading
 import time
 import traceback
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -26,10 +28,17 @@ import numpy as np
 
 from lere.record import EpisodeRecord, StepRecord
 from lere.rewards.context import RewardContext
-from lere.rewards.screening import RewardRejected, check_terms, exec_restricted, screen_static
+from lere.rewards.screening import (
+    MAX_REWARD,
+    RewardRejected,
+    check_magnitudes,
+    check_terms,
+    exec_restricted,
+    screen_static,
+)
 
 __all__ = ["HybridReward", "RewardBreakdown", "EpisodeScores", "RewardEvaluationError", "STEP_TIME_LIMIT_S",
-           "score_step"]
+           "score_step", "score_steps"]
 
 Weights = Mapping[str, Mapping[str, float]]
 
@@ -114,7 +123,18 @@ def score_step(reward: Any, record: StepRecord) -> tuple[np.ndarray, Any]:
 
     Any object with ``evaluate(record)`` returning a ``.total`` of shape (M,) is a reward; a total of another
     shape, or with NaN / inf, raises ValueError naming the reward."""
-    breakdown = reward.evaluate(record)
+    return _checked(reward, record, reward.evaluate(record))
+
+
+def score_steps(reward: Any, records: Sequence[StepRecord]) -> list[tuple[np.ndarray, Any]]:
+    """:func:`score_step` of each record; a reward with ``evaluate_many`` (a sandboxed one: one round trip to
+    its worker for all of them) scores them at once."""
+    many = getattr(reward, "evaluate_many", None)
+    breakdowns = many(records) if many is not None else [reward.evaluate(record) for record in records]
+    return [_checked(reward, record, b) for record, b in zip(records, breakdowns)]
+
+
+def _checked(reward: Any, record: StepRecord, breakdown: Any) -> tuple[np.ndarray, Any]:
     rewards = np.array(breakdown.total, dtype=np.float64)
     n_agents = record.q_act.shape[0]
     if rewards.shape != (n_agents,) or not np.all(np.isfinite(rewards)):
@@ -170,6 +190,34 @@ class HybridReward:
     def __repr__(self) -> str:
         return f"HybridReward({self._name!r}, global={dict(self._wg)}, local={dict(self._wl)})"
 
+    def combine(self, global_out: Any, local_out: Any, n_uavs: int
+                ) -> tuple[np.ndarray, dict[str, float], dict[str, np.ndarray]]:
+        """(total (M,), global terms, local terms) from the outputs of ``global_terms`` / ``local_terms``;
+        RewardRejected (stage ``output``) on bad values, or on any value or total outside
+        [-MAX_REWARD, MAX_REWARD] (docs/design.md "Reward sandbox")."""
+        g, loc = check_terms(global_out, local_out, self._weights, n_uavs, finite=False)
+        # Eq. (hybrid template): r_m = sum_i wg_i G_i + sum_j wl_j L_jm
+        shared = 0.0
+        for k, w in self._wg:
+            shared += w * g[k]
+        if self._wl:  # one (L,) @ (L, M) product: a tenth of the cost of L scaled adds at M = 4
+            stacked = np.array([loc[k] for k, _ in self._wl])
+            total = self._wl_vec @ stacked + shared
+            in_range = bool((np.abs(stacked) <= MAX_REWARD).all())
+        else:
+            total = np.full(n_uavs, shared)
+            in_range = True
+        # a comparison with NaN is False, so this also rejects non-finite values
+        in_range = in_range and all(abs(v) <= MAX_REWARD for v in g.values())
+        if not (in_range and (np.abs(total) <= MAX_REWARD).all()):
+            check_terms(g, loc, self._weights, n_uavs)  # names a non-finite component
+            check_magnitudes(g, loc, total)  # names one out of range
+        return total, g, loc
+
+    def compute(self, ctx: RewardContext) -> tuple[np.ndarray, dict[str, float], dict[str, np.ndarray]]:
+        """:meth:`combine` of the reward code's outputs on ``ctx``, without a time limit or error mapping."""
+        return self.combine(self._global_fn(ctx), self._local_fn(ctx), ctx.M)
+
     def _scores(self, ctx: RewardContext, limit_s: float | None
                 ) -> tuple[np.ndarray, dict[str, float], dict[str, np.ndarray]]:
         """(total (M,), global terms, local terms) of one step under a ``limit_s`` timer (None: the caller's);
@@ -177,18 +225,7 @@ class HybridReward:
         try:
             with _step_time_limit(limit_s) if limit_s is not None else contextlib.nullcontext():
                 global_out, local_out = self._global_fn(ctx), self._local_fn(ctx)
-            g, loc = check_terms(global_out, local_out, self._weights, ctx.M, finite=False)
-            # Eq. (hybrid template): r_m = sum_i wg_i G_i + sum_j wl_j L_jm
-            shared = 0.0
-            for k, w in self._wg:
-                shared += w * g[k]
-            if self._wl:  # one (L,) @ (L, M) product: a tenth of the cost of L scaled adds at M = 4
-                total = self._wl_vec @ np.array([loc[k] for k, _ in self._wl]) + shared
-            else:
-                total = np.full(ctx.M, shared)
-            if not np.isfinite(total).all():
-                check_terms(g, loc, self._weights, ctx.M)  # names the non-finite component
-                raise RewardRejected("output", f"the weighted total overflows: {total.tolist()}")
+            total, g, loc = self.combine(global_out, local_out, ctx.M)
         except _StepTimeLimit:
             raise RewardEvaluationError(f"reward {self._name!r} at slot t={ctx.t}: did not return within "
                                         f"{STEP_TIME_LIMIT_S:g} s per step and was stopped (does it loop after "
@@ -207,6 +244,10 @@ class HybridReward:
         total, g, loc = self._scores(RewardContext.from_record(record), STEP_TIME_LIMIT_S)
         total.setflags(write=False)
         return RewardBreakdown(total=total, global_terms=g, local_terms=loc, weights=self._weights)
+
+    def evaluate_many(self, records: Sequence[StepRecord]) -> list[RewardBreakdown]:
+        """:meth:`evaluate` of each record (one slot of several episodes)."""
+        return [self.evaluate(record) for record in records]
 
     def score_episode(self, episode: EpisodeRecord) -> EpisodeScores:
         """Re-score a logged episode: (T, M) rewards, (T,) global and (T, M) local component arrays."""
