@@ -285,7 +285,14 @@ def config_from_dict(cls: type, data: dict[str, Any], where: str = "") -> Any:
             kwargs[name] = float(value)
         else:
             kwargs[name] = value
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:
+        # a key of this table that the file set is named as the file spells it, not as the dataclass field
+        owner, _, key = (exc.field or "").partition(".")
+        if owner == cls.__name__ and key.split("[")[0] in data:
+            raise exc.named(f"[{where}] {key}" if where else key) from None
+        raise
 
 
 def load_config(path: str | os.PathLike[str] | None = None) -> LereConfig:
@@ -299,7 +306,10 @@ def load_config(path: str | os.PathLike[str] | None = None) -> LereConfig:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
-    return config_from_dict(LereConfig, data)
+    try:
+        return config_from_dict(LereConfig, data)
+    except ConfigError as exc:
+        raise ConfigError(f"config file {str(path)!r}: {exc}") from None
 
 
 def save_config(config: LereConfig, path: str | os.PathLike[str]) -> None:

@@ -16,7 +16,29 @@ __all__ = ["ConfigError", "param"]
 
 
 class ConfigError(ValueError):
-    """A parameter is missing, of the wrong type, non-finite or outside its allowed range."""
+    """A parameter is missing, of the wrong type, non-finite or outside its allowed range.
+
+    A check of one field also records ``field`` (``"RadioParams.n_antennas"``), the ``value`` it got and the
+    ``reason``, so that the command line can say the flag the user typed and a TOML file its own key
+    (:meth:`named`) instead of the dataclass field.
+    """
+
+    def __init__(self, message: str, *, field: str | None = None, value: Any = None, reason: str | None = None) -> None:
+        super().__init__(message)
+        self.field, self.value, self.reason = field, value, reason
+
+    def named(self, name: str, value_text: str | None = None) -> ConfigError:
+        """The same error told of ``name`` (a flag, ``--antennas``, or a TOML key, ``[scenario.radio] n_antennas``),
+        with the value written as ``value_text`` (default: ``= <value>``); an error without a field is returned
+        as it is."""
+        if self.reason is None:
+            return self
+        shown = f"= {self.value!r}" if value_text is None else value_text
+        return ConfigError(f"{name} {shown} {self.reason}")  # named once: no field left to rename again
+
+
+def _invalid(where: str, value: Any, reason: str) -> ConfigError:
+    return ConfigError(f"{where} = {value!r} {reason}", field=where, value=value, reason=reason)
 
 
 def param(default: Any, doc: str, lo: float | None = None, hi: float | None = None,
@@ -40,25 +62,25 @@ def _check_scalar(owner: str, name: str, value: Any, kind: type, meta: dict) -> 
     where = f"{owner}.{name}"
     if kind is bool:
         if not isinstance(value, bool):
-            raise ConfigError(f"{where} must be a bool, got {value!r}")
+            raise _invalid(where, value, "must be a bool (true or false)")
         return
     if kind is str:
         if not isinstance(value, str):
-            raise ConfigError(f"{where} must be a string, got {value!r}")
+            raise _invalid(where, value, "must be a string")
         if meta["choices"] is not None and value not in meta["choices"]:
-            raise ConfigError(f"{where} = {value!r} is not one of {list(meta['choices'])}")
+            raise _invalid(where, value, f"is not one of {list(meta['choices'])}")
         return
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{where} must be a number, got {value!r}")
+        raise _invalid(where, value, f"must be a number; allowed range {_range_text(meta)}")
     if kind is int and not isinstance(value, int):
-        raise ConfigError(f"{where} must be an integer, got {value!r}")
+        raise _invalid(where, value, f"must be an integer; allowed range {_range_text(meta)}")
     if not math.isfinite(value):
-        raise ConfigError(f"{where} = {value!r} must be finite; allowed range {_range_text(meta)}")
+        raise _invalid(where, value, f"must be finite; allowed range {_range_text(meta)}")
     lo, hi = meta["lo"], meta["hi"]
     bad_lo = lo is not None and (value <= lo if meta["lo_open"] else value < lo)
     bad_hi = hi is not None and (value >= hi if meta["hi_open"] else value > hi)
     if bad_lo or bad_hi:
-        raise ConfigError(f"{where} = {value!r} is outside the allowed range {_range_text(meta)}")
+        raise _invalid(where, value, f"is outside the allowed range {_range_text(meta)}")
 
 
 def _hints(cls: type) -> dict[str, Any]:

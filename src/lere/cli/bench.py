@@ -2,8 +2,8 @@
 
 Benchmarks live in the source checkout's ``benchmarks/`` folder (they are not installed with the
 package). They time fixed cases (the paper's M = 4, K = 10, N = 6 with fixed seeds) so that timings
-compare across machines and commits: --config and --seed are accepted like everywhere and refused
-with that reason. --out DIR also writes each benchmark's output to DIR/bench_NAME.txt. Example::
+compare across machines and commits: they take no --config and no --seed. --out DIR also writes
+each benchmark's output to DIR/bench_NAME.txt. Example::
 
     lere bench flight        # same as: python benchmarks/bench_flight.py
     lere bench all --out bench-results
@@ -18,7 +18,7 @@ import runpy
 import sys
 from pathlib import Path
 
-from lere.cli import add_common_arguments
+from lere.cli import UsageError, add_common_arguments
 
 BENCHMARKS = ("flight", "radio", "env", "marl")
 
@@ -28,14 +28,13 @@ def _benchmark_dir() -> Path:
     for candidate in (Path.cwd() / "benchmarks", here.parents[3] / "benchmarks"):
         if (candidate / "bench_flight.py").is_file():
             return candidate
-    raise FileNotFoundError("benchmarks/ not found: run `lere bench` from a source checkout of LERE")
+    raise UsageError("benchmarks/ not found: run `lere bench` from a source checkout of LERE")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("name", choices=(*BENCHMARKS, "all"), help="which hot path to benchmark")
-    fixed = "refused: the benchmarks time fixed cases"
     add_common_arguments(parser, out_help="also write each benchmark's output to DIR/bench_NAME.txt "
-                                          "(default: print only)", config_help=fixed, seed_help=fixed)
+                                          "(default: print only)", computes=False)
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (for a smoke check)")
 
 
@@ -57,10 +56,6 @@ class _Tee(io.TextIOBase):
 def run(args: argparse.Namespace) -> int:
     from lere.io import atomic_write_text
 
-    for flag, value in (("--config", args.config), ("--seed", args.seed)):
-        if value is not None:
-            raise ValueError(f"{flag}: the benchmarks time fixed cases (M = 4, K = 10, N = 6, fixed seeds) so that "
-                             "timings compare across machines; they take no config or seed")
     folder = _benchmark_dir()
     names = BENCHMARKS if args.name == "all" else (args.name,)
     for k, name in enumerate(names, 1):

@@ -1,5 +1,6 @@
-"""Evolve hybrid rewards with LERE (Algorithm 2: planner, RLAC screening, parallel MADDPG, macro/micro/logic
-feedback, history context) or the EUREKA baseline; prints R_opt and where its trained policy is.
+"""Evolve hybrid rewards with LERE or the EUREKA baseline; prints R_opt and where its trained policy is.
+
+LERE is Algorithm 2: planner, RLAC screening, parallel MADDPG, macro/micro/logic feedback, history context.
 
 Examples::
 
@@ -26,8 +27,9 @@ import json
 import sys
 from pathlib import Path
 
-from lere.cli import (EXIT_INTERRUPTED, add_common_arguments, add_designer_arguments, add_layout_arguments,
-                      check_device, configured, designer_changes, seed_of)
+from lere.cli import (EXIT_INTERRUPTED, UsageError, add_common_arguments, add_designer_arguments,
+                      add_layout_arguments, check_backend_and_key, check_device, configured, designer_changes,
+                      seed_of)
 from lere.config import FLIGHT_PROFILES
 
 _OVERRIDES = ("method", "designer", "base_url", "model", "preset", "backend", "address", "workers", "iterations",
@@ -44,7 +46,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     d = EvolutionConfig()
     add_common_arguments(parser, out_help="the evolution run directory to write (required unless --resume)")
-    parser.add_argument("--quiet", dest="no_progress", action="store_true", help="same as --no-progress")
     parser.add_argument("--method", choices=("lere", "eureka"), default=None,
                         help=f"reward-design method (default: evolution.method, {d.method})")
     add_designer_arguments(parser)
@@ -111,16 +112,16 @@ def run(args: argparse.Namespace) -> int:
     if args.resume is not None:
         given = [f"--{k.replace('_', '-')}" for k in _OVERRIDES if getattr(args, k) not in (None, False)]
         if given:
-            raise ValueError(f"--resume continues a run with its stored config and seed; drop {', '.join(given)}")
+            raise UsageError(f"--resume continues a run with its stored config and seed; drop {', '.join(given)}")
         out = Path(args.resume)
         if not (out / "run.json").is_file():
-            raise FileNotFoundError(f"--resume {str(out)!r} holds no evolution run (no run.json)")
+            raise UsageError(f"--resume {str(out)!r} holds no evolution run (no run.json)")
         config = load_config(out / "config.toml")
         seed = int(json.loads((out / "run.json").read_text(encoding="utf-8"))["seed"])
         resume = True
     else:
         if args.out is None:
-            raise ValueError("--out DIR is required (or --resume RUN)")
+            raise UsageError("--out DIR is required (or --resume RUN)")
         out = Path(args.out)
         if (out / "run.json").is_file():  # the loop's own refusal speaks of resume=True
             from lere.evolution.records import RUN_FORMAT
@@ -130,10 +131,11 @@ def run(args: argparse.Namespace) -> int:
             except (ValueError, AttributeError):  # unreadable: not ours to continue either
                 is_evolution = False
             if not is_evolution:
-                raise FileExistsError(f"--out {str(out)!r} holds another kind of run (run.json); choose another --out")
-            raise FileExistsError(f"--out {str(out)!r} already holds an evolution run: continue it with "
+                raise UsageError(f"--out {str(out)!r} holds another kind of run (run.json); choose another --out")
+            raise UsageError(f"--out {str(out)!r} already holds an evolution run: continue it with "
                                   f"`lere evolve --resume {out}` or choose another --out")
         config, seed, resume = _config(args), seed_of(args), False
+    check_backend_and_key(config)
     runner = run_eureka if config.evolution.method == "eureka" else run_lere
     try:
         result = runner(config, out, seed=seed, resume=resume, progress=not args.no_progress, device=args.device)

@@ -1,7 +1,7 @@
 """Reproduce the flight-execution-error study of Section IV (the data of Fig. 4 (a)-(c)).
 
 Writes CSV tables, PNG plots, summary.json and summary.txt (which says, for each trend the paper
-states, whether this flight model shows it) to --out (default flight-errors-PRESET). An --out that
+states, whether this flight model shows it) to --out (required). An --out that
 already holds files is refused unless --force; a training or evolution run's folder always is.
 Flight parameters come from the config's [scenario.flight]; the study runs with the disturbances
 off. Examples::
@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import argparse
 
-from lere.cli import add_common_arguments, check_free_out, seed_of
+from lere.cli import UsageError, add_common_arguments, check_free_out, seed_of
 from lere.config import FLIGHT_PROFILES
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_common_arguments(parser, out_help="output directory (default flight-errors-PRESET)")
+    add_common_arguments(parser, out_required=True, out_help="output directory of the study")
     parser.add_argument("--preset", default="quick", choices=("smoke", "quick", "paper"),
                         help="study size: smoke (seconds, CI), quick (< 1 min, the default), paper (many "
                              "directions per point)")
@@ -35,9 +35,9 @@ def run(args: argparse.Namespace) -> int:
     from lere.config import apply_flight_profile, load_config
     from lere.experiments.flight_errors import run_flight_error_study
 
-    out = Path(args.out or f"flight-errors-{args.preset}")
+    out = Path(args.out)
     if (out / "run.json").is_file():
-        raise FileExistsError(f"--out {str(out)!r} holds a training or evolution run (run.json); the study needs "
+        raise UsageError(f"--out {str(out)!r} holds a training or evolution run (run.json); the study needs "
                               "a folder of its own")
     check_free_out(out, "the study", args.force)
     params = apply_flight_profile(load_config(args.config), args.flight_profile).scenario.flight

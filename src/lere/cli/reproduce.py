@@ -4,7 +4,7 @@ The report sets our numbers beside the paper's. Finished experiments are kept in
 (and OUT/episode/, OUT/experiments/ for the flight study), so an interrupted run continues where it stopped when
 given the same --out. Examples::
 
-    lere reproduce --preset quick --out reproduce-quick          # < 20 min on a 2-core laptop
+    lere reproduce --preset quick --out reproduce-quick          # 29 min on 2 cores (docs/results/quick)
     lere reproduce --preset paper --out reproduce-paper          # paper scale, resumable
     lere reproduce --preset smoke --only cross_eval --out /tmp/r # one experiment, tiny budget
     lere reproduce --designer openai --base-url http://127.0.0.1:8000/v1 --model qwen --out reproduce-llm
@@ -26,20 +26,27 @@ import argparse
 import dataclasses
 import sys
 
-from lere.cli import EXIT_INTERRUPTED, add_common_arguments, add_designer_arguments, configured, designer_changes, seed_of
+from lere.cli import (EXIT_INTERRUPTED, UsageError, add_common_arguments, add_designer_arguments, at_least,
+                      check_backend_and_key, configured, designer_changes, seed_of)
 from lere.config import FLIGHT_PROFILES
 from lere.experiments.presets import PRESETS
+
+EXPERIMENTS = ("flight_errors", "convergence", "antennas", "cross_eval", "trajectories", "ablation", "efficiency",
+               "transfer", "oracle", "imfm")
+"""the keys of lere.experiments.reproduce.EXPERIMENTS (a test holds them equal), spelled here so that --help
+imports no experiment"""
 from lere.interrupts import caused_by_ctrl_c
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_common_arguments(parser, out_help="output directory (default reproduce-PRESET)")
+    add_common_arguments(parser, out_required=True, out_help="output directory (a rerun with the same --out "
+                                                             "continues it)")
     parser.add_argument("--preset", default="quick", choices=tuple(PRESETS),
-                        help="budget: smoke (CI, minutes), quick (< 20 min, the default), standard (every claim on "
-                             "3 layouts x 3 seeds, ~3 h on 2 cores), paper (full scale)")
-    parser.add_argument("--only", nargs="+", metavar="EXPERIMENT", default=None,
-                        help="run only these experiments (flight_errors, convergence, antennas, cross_eval, "
-                             "trajectories, ablation, efficiency, transfer, oracle; default: all)")
+                        help="budget: smoke (CI, minutes), quick (the default; its committed run, docs/results/quick, "
+                             "took 29 min 25 s wall on 2 cores), standard (every claim on 3 layouts x 3 seeds, "
+                             "~3 h 18 min summed on 2 cores), paper (full scale, hours to days)")
+    parser.add_argument("--only", nargs="+", metavar="EXPERIMENT", default=None, choices=EXPERIMENTS,
+                        help=f"run only these experiments ({', '.join(EXPERIMENTS)}; default: all but imfm)")
     parser.add_argument("--flight-profile", choices=tuple(FLIGHT_PROFILES), default=None,
                         help="flight-controller profile of the learning experiments (default: the config's, else "
                              "paper); the flight-error study always reports both")
@@ -70,9 +77,15 @@ def run(args: argparse.Namespace) -> int:
 
     from lere.experiments import reproduce
 
-    out = Path(args.out or f"reproduce-{args.preset}")
+    at_least("--workers", args.workers)
+    if args.layout_seeds is not None and (len(set(args.layout_seeds)) != len(args.layout_seeds)
+                                          or min(args.layout_seeds) < 0):
+        raise UsageError(f"--layout-seeds must be distinct and >= 0, got {' '.join(map(str, args.layout_seeds))}")
+    config = with_designer(args)
+    check_backend_and_key(config, args.backend)
+    out = Path(args.out)
     try:
-        reproduce(preset=args.preset, out=out, only=args.only, config=with_designer(args), seed=seed_of(args),
+        reproduce(preset=args.preset, out=out, only=args.only, config=config, seed=seed_of(args),
                   progress=not args.no_progress, force=args.force, backend=args.backend, address=args.address,
                   workers=args.workers, ue_layout=args.ue_layout, layout_seeds=args.layout_seeds)
     except (KeyboardInterrupt, SystemError) as exc:

@@ -25,13 +25,13 @@ import json
 import sys
 from pathlib import Path
 
-from lere.cli import (EXIT_INTERRUPTED, add_common_arguments, add_layout_arguments, check_device, configured,
-                      seed_of)
+from lere.cli import (EXIT_INTERRUPTED, UsageError, add_common_arguments, add_layout_arguments, at_least,
+                      check_device, configured, seed_of)
 from lere.config import FLIGHT_PROFILES
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_common_arguments(parser)
+    add_common_arguments(parser, out_help="the run directory to write (required unless --resume)")
     src = parser.add_mutually_exclusive_group()
     src.add_argument("--reward", default=None, help="named reward (e.g. lere_opt, human, eureka); default lere_opt")
     src.add_argument("--reward-file", metavar="FILE.py", default=None, help="reward code file to train with")
@@ -59,33 +59,33 @@ def _reward_file(name: str) -> object:
 
     path = Path(name)
     if path.is_dir():
-        raise IsADirectoryError(f"--reward-file {name!r} is a directory; give a reward code file (.py)")
+        raise UsageError(f"--reward-file {name!r} is a directory; give a reward code file (.py)")
     if not path.is_file():
-        raise FileNotFoundError(f"--reward-file {name!r} does not exist")
+        raise UsageError(f"--reward-file {name!r} does not exist")
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
-        raise ValueError(f"--reward-file {name!r} is not UTF-8 text (byte {exc.start}); a reward file is Python "
+        raise UsageError(f"--reward-file {name!r} is not UTF-8 text (byte {exc.start}); a reward file is Python "
                          "source code") from None
     if not text.strip():
-        raise ValueError(f"--reward-file {name!r} is empty; it must define WEIGHTS, global_terms(ctx) and "
+        raise UsageError(f"--reward-file {name!r} is empty; it must define WEIGHTS, global_terms(ctx) and "
                          "local_terms(ctx)")
     try:
         return load_reward(text, name=path.stem)  # the run, its messages and evolution reports name it so
     except RewardRejected as exc:
-        raise ValueError(f"--reward-file {name!r}: {exc}") from None
+        raise UsageError(f"--reward-file {name!r}: {exc}") from None
 
 
 def _check_out(out: Path, force: bool) -> None:
     """The trainer's own refusal speaks of ``force=True``; say it in flags."""
     if out.exists() and not out.is_dir():
-        raise FileExistsError(f"--out {str(out)!r} exists and is not a directory")
+        raise UsageError(f"--out {str(out)!r} exists and is not a directory")
     if out.is_dir() and any(out.iterdir()):
         if not (out / "run.json").is_file():
-            raise FileExistsError(f"--out {str(out)!r} is not empty and holds no LERE run; choose another --out "
+            raise UsageError(f"--out {str(out)!r} is not empty and holds no LERE run; choose another --out "
                                   "(--force replaces only LERE runs)")
         if not force:
-            raise FileExistsError(f"--out {str(out)!r} already holds a run: add --force to replace it, or "
+            raise UsageError(f"--out {str(out)!r} already holds a run: add --force to replace it, or "
                                   f"continue it with `lere train --resume {out}`")
 
 
@@ -100,10 +100,9 @@ def _interrupted(run_dir: Path) -> int:
 def run(args: argparse.Namespace) -> int:
     from lere.marl import apply_preset, train
 
-    if args.episodes is not None and args.episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
-    if args.threads < 1:
-        raise ValueError(f"--threads must be >= 1, got {args.threads}")
+    at_least("--episodes", args.episodes)
+    at_least("--threads", args.threads)
+    at_least("--num-envs", args.num_envs)
     check_device(args.device)
     if args.resume is not None:
         given = [flag for flag, value in (("--config", args.config), ("--preset", args.preset),
@@ -114,15 +113,20 @@ def run(args: argparse.Namespace) -> int:
                                           ("--num-envs", args.num_envs is not None),
                                           ("--seed", args.seed is not None), ("--out", args.out)) if value]
         if given:
-            raise ValueError(f"--resume RUN continues the stored run with its own config, reward and seed: drop "
+            raise UsageError(f"--resume RUN continues the stored run with its own config, reward and seed: drop "
                              f"{', '.join(given)}")
         run_dir = Path(args.resume)
         meta_path = run_dir / "run.json"
         if not meta_path.is_file():
-            raise FileNotFoundError(f"--resume {args.resume!r}: not a LERE run directory (no run.json)")
+            raise UsageError(f"--resume {args.resume!r}: not a LERE run directory (no run.json)")
         meta = json.loads(meta_path.read_text(encoding="utf-8"))
         if args.motion is not None and args.motion != meta["motion"]:
-            raise ValueError(f"--motion {args.motion} differs from the run's motion {meta['motion']}")
+            raise UsageError(f"--motion {args.motion} differs from the run's motion {meta['motion']}")
+        done = int(meta.get("episodes_done", 0))
+        if meta.get("status") == "complete" and (args.episodes is None or args.episodes <= done):
+            print(f"lere train: {run_dir} is already complete ({done} episodes); nothing to do. Train it longer "
+                  f"with `lere train --resume {run_dir} --episodes N` (N > {done})")
+            return 0
         try:
             result = train(None, None, motion=meta["motion"], episodes=args.episodes, seed=int(meta["seed"]),
                            out=run_dir, resume=True, progress=not args.no_progress, device=args.device,
@@ -131,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
             return _interrupted(run_dir)
     else:
         if args.out is None:
-            raise ValueError("--out DIR is required (the run directory to write)")
+            raise UsageError("--out DIR is required (the run directory to write)")
         _check_out(Path(args.out), args.force)
         config = configured(args)
         episodes = args.episodes
@@ -139,14 +143,12 @@ def run(args: argparse.Namespace) -> int:
             config, preset_episodes = apply_preset(config, args.preset)
             episodes = preset_episodes if episodes is None else episodes
         if args.num_envs is not None:
-            if args.num_envs < 1:
-                raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")
             config = dataclasses.replace(config, maddpg=dataclasses.replace(config.maddpg, num_envs=args.num_envs))
         if args.reward is not None:
             from lere.rewards import NAMED_REWARDS
 
             if args.reward not in NAMED_REWARDS:
-                raise ValueError(f"--reward {args.reward!r} is not a named reward; valid: {sorted(NAMED_REWARDS)} "
+                raise UsageError(f"--reward {args.reward!r} is not a named reward; valid: {sorted(NAMED_REWARDS)} "
                                  "(or give your own with --reward-file FILE.py)")
         reward = _reward_file(args.reward_file) if args.reward_file is not None else args.reward or "lere_opt"
         try:
@@ -157,10 +159,30 @@ def run(args: argparse.Namespace) -> int:
             if not (Path(args.out) / "run.json").is_file():  # stopped before the run directory existed
                 raise
             return _interrupted(Path(args.out))
-    last = result.history[-1] if result.history else {}
-    print(json.dumps({"run_dir": str(result.run_dir), "episodes": len(result.history),
-                      "env_steps": result.env_steps, "wall_time_s": round(result.wall_time, 1),
-                      "S_ep": last.get("S_ep"), "PER_ep": last.get("PER_ep"),
-                      "eval": result.evaluations[-1] if result.evaluations else None}, indent=2))
+    print(_summary(result))
     return 0
 
+
+def _duration(seconds: float) -> str:
+    minutes, secs = divmod(round(seconds), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours} h {minutes} min" if hours else f"{minutes} min {secs} s" if minutes else f"{secs} s"
+
+
+def _summary(result) -> str:
+    """What a person reads when a training ends; the full record stays in the run's run.json / metrics.csv."""
+    lines = [f"train {result.reward_name} ({result.motion.upper()}), seed {result.seed}: "
+             f"{'stopped early' if result.stopped_early else 'complete'}, {len(result.history)} episodes "
+             f"({result.env_steps} env steps), {_duration(result.wall_time)} wall in this call"]
+    if result.history:
+        last = result.history[-1]
+        lines.append(f"  last training episode: S_ep {last['S_ep']:.3f} bit/s/Hz, PER_ep {last['PER_ep']:.4f}")
+    if result.evaluations:
+        ev = result.evaluations[-1]
+        ci = ev.get("S_ep_ci95")
+        ci_text = f" [{ci[0]:.3f}, {ci[1]:.3f}]" if ci else ""
+        lines.append(f"  test seeds at episode {ev['episode']}: S_ep {ev['S_ep_mean']:.3f}{ci_text} bit/s/Hz, "
+                     f"PER_ep {ev['PER_ep_mean']:.4f}")
+    if result.run_dir is not None:
+        lines.append(f"  run: {result.run_dir} (run.json, metrics.csv, learning_curve.png, checkpoint.pt)")
+    return "\n".join(lines)
