@@ -92,8 +92,15 @@ def test_every_command_has_help_with_the_shared_flags(command, capsys):
         main([command, "--help"])
     assert exc.value.code == 0
     text = capsys.readouterr().out
-    for flag in ("--config", "--out", "--seed", "--no-progress"):
+    shared = ("--out", "--no-progress", "--quiet", "-q", "--verbose", "-v")
+    for flag in shared if command == "bench" else ("--config", "--seed", *shared):
         assert flag in text, (command, flag)
+
+
+def test_top_level_summaries_are_whole_sentences():
+    res = lere_cmd("--help")
+    text = " ".join(res.stdout.split())
+    assert "Evolve hybrid rewards with LERE or the EUREKA baseline; prints R_opt and where its trained policy is." in text
 
 
 # ---- 2. Ctrl-C ---------------------------------------------------------------------------------------
@@ -217,13 +224,43 @@ def test_version_and_python_dash_m():
     assert res.returncode == 0 and res.stdout.strip() == f"lere {lere.__version__}"
 
 
-def test_evolve_quiet_is_no_progress_and_bench_explains_config_and_seed(tmp_path, capsys):
+@pytest.mark.parametrize("command", ["flight-errors", "train", "evaluate", "evolve", "reproduce", "bench"])
+def test_quiet_is_no_progress_everywhere(command):
     from lere.cli import build_parser
 
-    args = build_parser("evolve").parse_args(["evolve", "--quiet"])
-    assert args.no_progress is True
-    assert main(["bench", "flight", "--seed", "3"]) == 2
-    assert "--seed: the benchmarks time fixed cases" in capsys.readouterr().err
+    for flag in ("--quiet", "-q", "--no-progress"):
+        args = build_parser(command).parse_args([command, *(["flight"] if command == "bench" else []), flag,
+                                                 "--out", "x"])
+        assert args.no_progress is True
+
+
+def test_an_unknown_flag_gets_the_commands_usage_and_bench_takes_no_seed():
+    res = lere_cmd("train", "--bogus-flag")
+    assert res.returncode == 2 and "usage: lere train" in res.stderr
+    assert "unrecognized arguments: --bogus-flag" in res.stderr
+    res = lere_cmd("bench", "flight", "--seed", "3")
+    assert res.returncode == 2 and "usage: lere bench" in res.stderr and "--seed" in res.stderr
+
+
+def test_verbose_shows_lere_info_logs(monkeypatch, capsys):
+    import logging
+
+    from lere.cli import bench
+
+    def run(args):
+        logging.getLogger("lere.test").info("an info line")
+        return 0
+
+    monkeypatch.setattr(bench, "run", run)
+    log = logging.getLogger("lere")
+    handlers, level = list(log.handlers), log.level
+    try:
+        assert main(["bench", "flight"]) == 0
+        assert "an info line" not in capsys.readouterr().err
+        assert main(["bench", "flight", "-v"]) == 0
+        assert "INFO lere.test: an info line" in capsys.readouterr().err
+    finally:
+        log.handlers[:], log.level = handlers, level
 
 
 # ---- 8. messages in command-line words --------------------------------------------------------------------
@@ -295,8 +332,10 @@ def test_atomic_writes_honour_the_umask(tmp_path):
 # ---- 11. smaller items --------------------------------------------------------------------------------------
 def test_help_states_defaults(capsys):
     for command, expected in (("evolve", "(default: evolution.method, lere)"),
-                              ("reproduce", "quick (< 20 min, the default)"),
-                              ("flight-errors", "(default flight-errors-PRESET)")):
+                              ("reproduce", "quick (the default; its committed run, docs/results/quick, took 29 min "
+                                            "25 s wall on 2 cores)"),
+                              ("evaluate", "(default RUN/eval; required with --policy)"),
+                              ("flight-errors", "--out DIR")):
         with pytest.raises(SystemExit):
             main([command, "--help"])
         assert expected in " ".join(capsys.readouterr().out.split()), command
@@ -318,6 +357,7 @@ def test_one_episode_is_singular_and_evaluate_says_where_it_wrote(tmp_path, caps
                  "--motion", "im", "--no-progress", "--out", str(tmp_path / "one")]) == 0
     text = capsys.readouterr().out
     assert "(1 episode, N = 2)" in text and "n/a (one episode)" in text
+    assert not any(line.startswith("{") for line in text.splitlines())  # the JSON is in results_N2.json
     assert f"results: {tmp_path / 'one' / 'results_N2.json'} and trajectory plots in {tmp_path / 'one'}" in text
 
 
@@ -361,3 +401,125 @@ def test_bench_announces_each_benchmark_and_keeps_its_output(tmp_path, monkeypat
     assert (tmp_path / "res" / "bench_env.txt").read_text() == "timing of env ['--quick']\n"
     assert main(["bench", "flight", "--no-progress"]) == 0
     assert "bench flight" not in capsys.readouterr().err
+
+
+# ---- 13. messages name the flag, input is checked before any work, bugs are not bad input -----------------
+@pytest.mark.parametrize("argv, message", [
+    (["evaluate", "--policy", "random", "--antennas", "0"], "--antennas 0 is outside the allowed range [1, 256]"),
+    (["evaluate", "--policy", "random", "--realizations", "0"], "--realizations 0 is outside the allowed range [1, "),
+    (["evolve", "--workers", "0"], "--workers 0 is outside the allowed range [1, "),
+    (["evolve", "--method", "eureka", "--candidates", "0"], "--candidates 0 is outside the allowed range [1, "),
+    (["train", "--layout-seed", "-5"], "--layout-seed -5 is outside the allowed range [0, "),
+    (["train", "--num-envs", "0"], "--num-envs must be >= 1, got 0"),
+    (["reproduce", "--workers", "0"], "--workers must be >= 1, got 0"),
+    (["reproduce", "--layout-seeds", "1", "1"], "--layout-seeds must be distinct and >= 0, got 1 1"),
+])
+def test_range_errors_name_the_flag_before_any_work(argv, message, tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Params" not in err and "Config." not in err, err
+    assert not out.exists()  # refused before any work: no folder, no progress bar
+    assert "%|" not in err
+
+
+def test_an_unknown_experiment_is_refused_by_name(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["reproduce", "--only", "nosuch", "--out", str(tmp_path / "o")])
+    assert exc.value.code == 2
+    assert "argument --only: invalid choice: 'nosuch'" in capsys.readouterr().err
+
+
+def test_a_toml_error_names_the_file_and_its_key(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[scenario.radio]\nn_antennas = 0\n")
+    assert main(["train", "--config", str(cfg), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert f"config file {str(cfg)!r}: [scenario.radio] n_antennas = 0 is outside the allowed range [1, 256]" in err
+    cfg.write_text("[scenario]\nlayout_seed = -5\n")  # a flag that sets the same field does not take the blame
+    assert main(["train", "--config", str(cfg), "--layout-seed", "3", "--out", str(tmp_path / "o")]) == 2
+    assert "[scenario] layout_seed = -5" in capsys.readouterr().err
+
+
+def test_a_bug_exits_1_with_the_traceback_not_as_bad_input(monkeypatch, capsys):
+    from lere.cli import bench
+
+    def broken(args):
+        raise ValueError("an internal inconsistency")
+
+    monkeypatch.setattr(bench, "run", broken)
+    assert main(["bench", "flight"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "ValueError: an internal inconsistency" in err
+    assert "this is a bug, please report it" in err
+
+
+def test_resume_of_a_complete_run_says_so(tmp_path, capsys):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "run.json").write_text(json.dumps({"status": "complete", "episodes_done": 3, "motion": "fm", "seed": 0}))
+    assert main(["train", "--resume", str(run)]) == 0
+    out = capsys.readouterr().out
+    assert f"{run} is already complete (3 episodes); nothing to do" in out
+    assert f"`lere train --resume {run} --episodes N` (N > 3)" in out
+
+
+def test_train_ends_with_a_short_summary():
+    from types import SimpleNamespace
+
+    from lere.cli.train import _summary
+
+    result = SimpleNamespace(reward_name="lere_opt", motion="fm", seed=2, stopped_early=False, env_steps=120,
+                             wall_time=75.4, history=[{"S_ep": 4.1234, "PER_ep": 0.1}],
+                             evaluations=[{"episode": 3, "S_ep_mean": 4.5, "S_ep_ci95": [4.0, 5.0], "PER_ep_mean": 0.09}],
+                             run_dir=Path("runs/x"))
+    text = _summary(result)
+    assert text.splitlines()[0] == "train lere_opt (FM), seed 2: complete, 1 episodes (120 env steps), 1 min 15 s wall " \
+                                   "in this call"
+    assert "test seeds at episode 3: S_ep 4.500 [4.000, 5.000] bit/s/Hz, PER_ep 0.0900" in text
+    assert "run: runs/x (run.json" in text and len(text.splitlines()) == 4
+
+
+def test_command_side_names_match_the_library():
+    from lere.baselines import POLICIES
+    from lere.cli.evaluate import BASELINES
+    from lere.cli.reproduce import EXPERIMENTS as NAMES
+    from lere.experiments.reproduce import EXPERIMENTS
+
+    assert BASELINES == tuple(POLICIES) and NAMES == tuple(EXPERIMENTS)
+
+
+def test_importing_the_plot_style_leaves_the_backend_alone():
+    code = ("import matplotlib; matplotlib.use('svg'); import lere.experiments.style, lere.marl.plots; "
+            "print(matplotlib.get_backend())")
+    env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**env, "PYTHONPATH": SRC},
+                         timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "svg"
+
+
+# ---- 14. progress in a log --------------------------------------------------------------------------------
+def test_a_bar_in_a_log_writes_whole_lines():
+    import io
+
+    from lere.progress import LineBar, progress_bar
+
+    log = io.StringIO()
+    bar = progress_bar(total=3, desc="jobs", file=log, mininterval=0)
+    assert isinstance(bar, LineBar)
+    for _ in range(3):
+        bar.update()
+    bar.write("a message", file=log)
+    bar.close()
+    text = log.getvalue()
+    assert "\r" not in text and "\n\n" not in text
+    lines = text.splitlines()
+    assert lines[0].startswith("jobs:   0%") and "a message" in lines and lines[-1].startswith("jobs: 100%")
+
+
+def test_the_job_bar_is_told_its_total(tmp_path):
+    from lere.jobs import run_jobs
+
+    told = []
+    assert run_jobs([], on_todo=told.append) == [] and told == [0]

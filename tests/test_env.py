@@ -8,7 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from pettingzoo.test import parallel_api_test
+from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from lere.config import FlightParams, RadioParams, ScenarioConfig
 from lere.env import EpisodeRecord, StepRecord, UavCellFreeEnv, observation_dim, observation_layout
@@ -60,6 +60,12 @@ def test_default_constructed_env_passes_the_api_test():
     parallel_api_test(UavCellFreeEnv(), num_cycles=3)
 
 
+@pytest.mark.parametrize("motion", ["im", "fm"])
+def test_parallel_seed(motion):
+    # two envs reset with one seed step alike, infos included: PettingZoo compares them field by field
+    parallel_seed_test(lambda: make_env(motion), num_cycles=5)
+
+
 def test_default_reward_is_lere_opt():
     env = UavCellFreeEnv(small_config(), motion="im")
     assert getattr(env.reward, "name", None) == "lere_opt"
@@ -94,7 +100,7 @@ def test_truncation_only_at_last_slot_and_agents_cleared():
         last = t == env.config.episode_length - 1
         assert all(v == last for v in trunc.values())
         assert set(infos["uav_1"]) == {"record", "reward_terms", "S_dl", "per", "position_error"}
-        assert infos["uav_1"]["per"] == pytest.approx(float(infos["uav_1"]["record"].per[1]))
+        assert infos["uav_1"]["per"] == pytest.approx(float(infos["uav_1"]["record"]["per"][1]))
         assert isinstance(rew["uav_0"], float)
     assert env.agents == []
     with pytest.raises(RuntimeError, match="no live agents"):

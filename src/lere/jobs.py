@@ -375,11 +375,13 @@ def make_backend(name: str, workers: int, job_timeout: float | None, address: st
 
 
 def run_jobs(jobs: Sequence[TrainJob], backend: str = "local", workers: int = 1, job_timeout: float | None = None,
-             address: str = "", on_done: OnDone | None = None, retry_failed: bool = False) -> list[dict[str, Any]]:
+             address: str = "", on_done: OnDone | None = None, retry_failed: bool = False,
+             on_todo: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
     """The result of every job, in order: stored ones as they are, the others run on ``backend``.
 
     Jobs with one ``out`` run once (the reproduction's experiments ask for some jobs several times).
-    ``on_done`` sees each job that ran as it finishes. A stored failure is final unless ``retry_failed``.
+    ``on_todo`` is told how many jobs will run, before any does (a progress bar's total); ``on_done`` sees each
+    job that ran as it finishes. A stored failure is final unless ``retry_failed``.
     """
     by_out: dict[str, TrainJob] = {}
     for job in jobs:
@@ -388,6 +390,8 @@ def run_jobs(jobs: Sequence[TrainJob], backend: str = "local", workers: int = 1,
             raise ValueError(f"jobs {other.name!r} and {job.name!r} differ but share the folder {job.out!r}")
     results = {out: stored_result(job, retry_failed) for out, job in by_out.items()}
     todo = [job for out, job in by_out.items() if results[out] is None]
+    if on_todo is not None:
+        on_todo(len(todo))
     if todo:
         ran = make_backend(backend, workers, job_timeout, address).run(todo, on_done)
         results.update((job.out, result) for job, result in zip(todo, ran))

@@ -35,6 +35,8 @@ exploration noise); NaN/inf entries, wrong shapes and (dict API) missing or unkn
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -72,6 +74,14 @@ def fixed_ue_layout(config: ScenarioConfig) -> np.ndarray:
     rng = np.random.default_rng(np.random.SeedSequence([config.layout_seed, _LAYOUT_STREAM]))
     return rng.uniform(0.0, config.area_size, size=(config.n_ues, 2))
 
+
+def _plain(value: Any) -> Any:
+    """A dataclass or mapping as nested plain dicts, arrays and numbers left as they are (not copied)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
 
 class UavCellFreeEnv(ParallelEnv):
     """M UAV access points serving K ground UEs; agents ``uav_0..uav_{M-1}``, T slots per episode.
@@ -170,7 +180,10 @@ class UavCellFreeEnv(ParallelEnv):
         reward_d = {a: float(rewards[i]) for i, a in enumerate(agents)}
         terminations = {a: False for a in agents}
         truncations = {a: done for a in agents}
-        infos = {a: {"record": info["record"], "reward_terms": info["reward_terms"], "S_dl": info["S_dl"],
+        # PettingZoo's infos are plain data (dicts of arrays and numbers), which its checks compare field by field;
+        # the dataclasses themselves are step_arrays' info
+        record, terms = _plain(info["record"]), _plain(info["reward_terms"])
+        infos = {a: {"record": record, "reward_terms": terms, "S_dl": info["S_dl"],
                      "per": float(info["per"][i]), "position_error": float(info["position_error"][i])}
                  for i, a in enumerate(agents)}
         return observations, reward_d, terminations, truncations, infos

@@ -67,7 +67,7 @@ def bank_key(config: LereConfig, motion: str, seed: int) -> str:
 
 def collect_bank(config: LereConfig, folder: Path, seed: int = 0, progress: bool = False) -> EpisodeBank:
     """Collect (or reload) the bank for ``config.scenario`` under ``config.evolution.motion``."""
-    from tqdm import tqdm
+    from lere.progress import progress_bar
 
     evo = config.evolution
     folder = Path(folder)
@@ -90,7 +90,7 @@ def collect_bank(config: LereConfig, folder: Path, seed: int = 0, progress: bool
                 records[ep_id] = record
                 continue
         pending.append((name, noisy, e, ep_id))
-    with tqdm(total=len(plan), initial=len(records), desc="RLAC bank", unit="ep", disable=not progress) as bar:
+    with progress_bar(total=len(plan), initial=len(records), desc="RLAC bank", unit="ep", disable=not progress) as bar:
         for start in range(0, len(pending), _BATCH):
             for record in _collect_batch(config, pending[start:start + _BATCH], key, seed):
                 record.save(folder / f"{record.meta['id']}.npz")

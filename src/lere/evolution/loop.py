@@ -202,9 +202,9 @@ class _Run:
             return
         log.info("training %d candidate(s) on the %s backend (%d worker(s))", len(jobs), self.evo.backend,
                  self.evo.workers)
-        from tqdm import tqdm
+        from lere.progress import progress_bar
 
-        bar = tqdm(total=len(jobs), desc="train candidates", unit="job", disable=not self.progress)
+        bar = progress_bar(total=len(jobs), desc="train candidates", unit="job", disable=not self.progress)
 
         def done(job: TrainJob, result: Mapping[str, Any]) -> None:
             bar.update(1)

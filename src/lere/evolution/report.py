@@ -30,10 +30,7 @@ def plot_rounds(result: EvolutionResult, path: Path) -> None:
     """Evaluation S_ep and PER_ep of every trained candidate per round, R_i* joined by a line."""
     import io
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # the user's backend: the ``lere`` command picks Agg for itself
 
     from lere.io import atomic_write_bytes
 

@@ -117,9 +117,7 @@ def markdown(result: Mapping[str, Any]) -> str:
 def plot(result: Mapping[str, Any], path: str | Path) -> None:
     """Per-layout S_ep of every policy (layouts sorted by the reference's S_ep), written atomically as PNG."""
     import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # the user's backend: the ``lere`` command picks Agg for itself
 
     from lere.io import atomic_write
 

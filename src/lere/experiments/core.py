@@ -181,15 +181,19 @@ class ReproContext:
 
     def run_jobs(self, jobs: Sequence[TrainJob]) -> dict[str, dict]:
         """Every job's result by key; unfinished jobs run on the context's backend, failed ones again."""
-        from tqdm import tqdm
+        from lere.progress import progress_bar
 
-        with tqdm(desc="training jobs", unit="job", disable=not self.progress) as bar:
+        with progress_bar(total=0, desc="training jobs", unit="job", disable=not self.progress) as bar:
+            def planned(todo: int) -> None:
+                bar.total = todo
+                bar.refresh()
+
             def done(job: TrainJob, result: Any) -> None:
                 bar.set_postfix_str(job.name)
                 bar.update()
 
             results = run_jobs(jobs, self.backend, self.preset.workers, address=self.address, on_done=done,
-                               retry_failed=True)
+                               retry_failed=True, on_todo=planned)
         failed = {job.key: (job, r) for job, r in zip(jobs, results) if r["status"] != "ok"}
         if failed:
             lines = [f"{job.name} ({job.out}): {r['status']}: {str(r.get('error', '')).strip()}"

@@ -216,9 +216,7 @@ def _save_png(path: Path, fig) -> None:
 
 
 def _plots(out: Path, a: list[dict], b: list[dict], c: list[dict], pr: StudyPreset) -> list[str]:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # the user's backend: the ``lere`` command picks Agg for itself
 
     files = []
     fig_all, axes = plt.subplots(1, 3, figsize=(15, 4.2))
@@ -304,7 +302,7 @@ def run_flight_error_study(params: FlightParams, preset: str, out: Path, seed: i
                            progress: bool = True) -> dict[str, Any]:
     """Run the Section IV study with ``preset`` ("smoke", "quick", "paper") and write CSV, PNG and
     summary files to ``out``; returns the JSON-able summary (also written as summary.json)."""
-    from tqdm.auto import tqdm
+    from lere.progress import progress_bar
 
     from lere.flight.analysis import closed_loop_modes, step_response
 
@@ -321,7 +319,7 @@ def run_flight_error_study(params: FlightParams, preset: str, out: Path, seed: i
     rng = np.random.default_rng(seed)
     n_points = (len(pr.dxy) * len(pr.dz) - (0.0 in pr.dxy and 0.0 in pr.dz)
                 + 2 * len(pr.speeds) + 2 * len(pr.theta_v_deg))
-    with tqdm(total=n_points, desc="flight-errors", unit="point", disable=not progress) as bar:
+    with progress_bar(total=n_points, desc="flight-errors", unit="point", disable=not progress) as bar:
         a = _panel_a(params, pr, rng, bar)
         b = _panel_bc(params, pr, rng, bar, pr.speeds, [pr.fixed_theta_v_deg] * len(pr.speeds), "v0_mps")
         c = _panel_bc(params, pr, rng, bar, [pr.fixed_speed] * len(pr.theta_v_deg), pr.theta_v_deg,

@@ -175,14 +175,14 @@ def _tested_on(scenario, seeds: list[int]) -> str:
 
 
 def run(ctx: ReproContext) -> ExperimentOutput:
-    from tqdm import tqdm
+    from lere.progress import progress_bar
 
     seeds = [10_000 + ctx.seed + i for i in range(ctx.preset.oracle_layouts)]
     oracle, evals, seconds = [], [], []
     from lere.marl import evaluate
 
     scenario = ctx.config().scenario
-    for seed in tqdm(seeds, desc="oracle layouts", disable=not ctx.progress):
+    for seed in progress_bar(seeds, desc="oracle layouts", disable=not ctx.progress):
         start = time.perf_counter()
         targets, _, _, n = search_layout(ctx, seed)
         # Re-score the winner through the same evaluation path (and realizations) as every policy.

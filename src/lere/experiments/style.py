@@ -8,12 +8,9 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-import matplotlib
+import matplotlib.pyplot as plt  # the backend is the user's (the ``lere`` command picks Agg for itself)
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from lere.io import atomic_write_bytes  # noqa: E402
+from lere.io import atomic_write_bytes
 
 __all__ = ["figure", "save_figure", "METHOD_COLORS", "MOTION_STYLES"]
 

@@ -143,9 +143,9 @@ def evaluate(policy: Policy, config: ScenarioConfig | None = None, motion: str =
         min(len(seeds), MAX_BATCH if num_envs is None else int(num_envs))
     bar: Any = None
     if progress:
-        from tqdm import tqdm
+        from lere.progress import progress_bar
 
-        bar = tqdm(total=len(seeds), desc=f"evaluate {name} ({motion})", unit="ep")
+        bar = progress_bar(total=len(seeds), desc=f"evaluate {name} ({motion})", unit="ep")
     env_args = dict(config=config, motion=motion, reward=reward, realizations=realizations, keep_records=keep_records)
     env = UavCellFreeEnv(**env_args) if batch == 1 else None
     vecs: dict[int, UavCellFreeVecEnv] = {}

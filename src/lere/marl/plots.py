@@ -1,4 +1,4 @@
-"""Learning curves and 3D trajectory plots (matplotlib, Agg backend), written atomically as PNG."""
+"""Learning curves and 3D trajectory plots (matplotlib), written atomically as PNG."""
 
 from __future__ import annotations
 
@@ -15,10 +15,7 @@ __all__ = ["plot_learning_curve", "plot_trajectories"]
 
 
 def _figure() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # the user's backend: the ``lere`` command picks Agg for itself
 
     return plt
 

@@ -195,10 +195,10 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
         atomic_write_json(run_dir / "run.json", run_meta)
     tb = tensorboard_writer(run_dir, announce=progress)
 
-    from tqdm import tqdm
+    from lere.progress import TrainingBar
 
-    bar = tqdm(total=total_episodes, initial=start_episode, disable=not progress, unit="ep",
-               desc=f"train {reward_name} ({motion})", dynamic_ncols=True)
+    bar = TrainingBar(total_episodes, start_episode, f"train {reward_name} ({motion})", progress,
+                      warm=env_steps >= mc.warmup_steps)
     t_start = time.perf_counter()
     final_eval: EvalResult | None = None
     stopped = False
@@ -241,9 +241,8 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
                 plot_learning_curve(history, run_dir / "learning_curve.png", evaluations,
                                     title=f"{reward_name} ({motion.upper()}), seed {seed}")
                 atomic_write_json(run_dir / "run.json", {**run_meta, "episodes_done": end})
-            bar.set_postfix(S_ep=f"{rows[-1]['S_ep']:.2f}", PER_ep=f"{rows[-1]['PER_ep']:.3f}",
-                            sps=f"{rows[-1]['steps_per_s']:.0f}", refresh=False)
-            bar.update(end - episode)
+            bar.update(end - episode, learning=env_steps >= mc.warmup_steps, S_ep=f"{rows[-1]['S_ep']:.2f}",
+                       PER_ep=f"{rows[-1]['PER_ep']:.3f}", sps=f"{rows[-1]['steps_per_s']:.0f}")
             episode = end
             if stop:
                 stopped = True
