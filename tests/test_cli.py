@@ -523,3 +523,20 @@ def test_the_job_bar_is_told_its_total(tmp_path):
 
     told = []
     assert run_jobs([], on_todo=told.append) == [] and told == [0]
+
+
+def test_the_training_bar_leaves_the_compile_and_the_warm_up_out_of_its_rate(monkeypatch, capsys):
+    from lere import progress
+
+    monkeypatch.setattr(progress, "kernels_to_compile", lambda: True)
+    bar = progress.TrainingBar(3, 0, "train r (fm)", enabled=True, warm=False)
+    assert "compiling kernels (first run only" in capsys.readouterr().err
+    assert "no ETA" in str(bar.bar)
+    bar.update(1, learning=False, S_ep="1.00")
+    assert bar.bar.initial == 1  # the bar's clock starts after the compiling episode
+    assert "no ETA" in str(bar.bar)
+    bar.update(1, learning=True, S_ep="1.00")
+    assert bar.bar.bar_format is None and "no ETA" not in str(bar.bar)
+    bar.update(1, learning=True, S_ep="1.00")
+    bar.close()
+    assert capsys.readouterr().err.splitlines()[-1].startswith("train r (fm): 100%")

@@ -91,16 +91,17 @@ def kernels_to_compile() -> bool:
 class TrainingBar:
     """The episode bar of a training, whose rate and ETA are those of the episodes still to come.
 
-    The first episode of a fresh install compiles the kernels (said on the bar's line beforehand) and the warm-up
-    episodes make no updates; both are slower or quicker than the learning episodes that follow, so the rate
-    estimate restarts after each (elapsed time still counts from the start), and during the warm-up the bar shows
-    no ETA.
+    The first episode of a fresh install compiles the kernels (said beforehand): the bar's clock starts after that
+    episode, so its elapsed time and s/episode leave the compile out (the run's wall time in the summary keeps it).
+    The warm-up episodes make no updates and are quicker than the learning episodes that follow: the bar shows no
+    ETA during the warm-up, and its rate estimate restarts when the updates begin.
     """
 
     def __init__(self, total: int, initial: int, desc: str, enabled: bool, warm: bool) -> None:
         self._warm = warm
-        self._restart_next = enabled and kernels_to_compile()
-        if self._restart_next:
+        self._compiling = enabled and kernels_to_compile()
+        self._restart_next = False
+        if self._compiling:
             print("compiling kernels (first run only; numba caches them): the first episode takes a minute or so",
                   file=sys.stderr, flush=True)
         self.bar = progress_bar(total=total, initial=initial, disable=not enabled, unit="ep", desc=desc,
@@ -114,11 +115,17 @@ class TrainingBar:
             self._warm = True
             self.bar.bar_format = None
             self._restart_next = True
+        now = self.bar._time()
+        if self._compiling:
+            # the compile is no episode's cost: the bar's clock (its elapsed time and overall rate, which its last
+            # line shows) starts after it
+            self._compiling, self._restart_next = False, True
+            self.bar.initial, self.bar.start_t = self.bar.n, now
         if self._restart_next:
             self._restart_next = False
             # tqdm's rate is a moving average over the intervals between redraws: start it afresh from here
             self.bar._ema_dn, self.bar._ema_dt = EMA(self.bar.smoothing), EMA(self.bar.smoothing)
-            self.bar.last_print_n, self.bar.last_print_t = self.bar.n, self.bar._time()
+            self.bar.last_print_n, self.bar.last_print_t = self.bar.n, now
 
     def close(self) -> None:
         self.bar.close()
