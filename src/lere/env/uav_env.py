@@ -36,6 +36,7 @@ exploration noise); NaN/inf entries, wrong shapes and (dict API) missing or unkn
 from __future__ import annotations
 
 import dataclasses
+import types
 from collections.abc import Mapping
 from typing import Any
 
@@ -76,9 +77,11 @@ def fixed_ue_layout(config: ScenarioConfig) -> np.ndarray:
 
 
 def _plain(value: Any) -> Any:
-    """A dataclass or mapping as nested plain dicts, arrays and numbers left as they are (not copied)."""
+    """A dataclass, namespace or mapping as nested plain dicts; arrays and numbers left as they are (not copied)."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, types.SimpleNamespace):  # a reward may return its breakdown as one
+        return {k: _plain(v) for k, v in vars(value).items()}
     if isinstance(value, Mapping):
         return {k: _plain(v) for k, v in value.items()}
     return value

@@ -17,7 +17,7 @@ from lere.config import LereConfig, ScenarioConfig
 from lere.env.uav_env import MOTIONS
 from lere.io import atomic_write_json
 from lere.marl.evaluation import EvalResult, evaluate
-from lere.marl.plots import plot_trajectories
+from lere.marl.plots import TRAJECTORY_PANELS, plot_trajectories
 from lere.marl.trainer import load_run
 
 __all__ = ["assess"]
@@ -35,7 +35,7 @@ def assess(run_dir: str | Path | None = None, policy: str | None = None, config:
            progress: bool = False, device: str = "cpu") -> dict[str, Any]:
     """Evaluate a run (``run_dir``) or a named baseline (``policy``) under each motion in ``motions``.
 
-    Writes ``results_N<n>.json`` and ``trajectory_<motion>_N<n>.png`` (first test episode, targets vs
+    Writes ``results_N<n>.json`` and ``trajectory_<motion>_N<n>.png`` (the first test episodes, targets vs
     realized) into ``out`` (default ``<run_dir>/eval``; required for a baseline) and returns the
     results dict. ``device``: where a run's policy network runs (baselines need none).
     """
@@ -72,10 +72,10 @@ def assess(run_dir: str | Path | None = None, policy: str | None = None, config:
     for motion in motions:
         results[motion] = evaluate(pol, scenario, motion=motion, episodes=episodes, seed=test_seed,
                                    realizations=realizations, keep_records=True, progress=progress)
-        record = results[motion].records[0]
-        plot_trajectories(record.arrays, out / f"trajectory_{motion}_N{n}.png",
-                          title=f"{pol.name}, {motion.upper()} execution, seed {test_seed}: "
-                                f"S_ep = {record.meta['S_ep']:.2f} bit/s/Hz")
+        shown = list(zip(results[motion].records, results[motion].seeds))[:TRAJECTORY_PANELS]
+        plot_trajectories([rec.arrays for rec, _ in shown], out / f"trajectory_{motion}_N{n}.png",
+                          title=f"{pol.name}, {motion.upper()} execution",
+                          labels=[f"test seed {seed}: S_ep = {rec.meta['S_ep']:.2f} bit/s/Hz" for rec, seed in shown])
     summary: dict[str, Any] = {**info, "n_antennas": n, "flight_profile": scenario.flight.profile,
                                "test_seeds": list(results[motions[0]].seeds),
                                "results": {m: r.summary() for m, r in results.items()}}

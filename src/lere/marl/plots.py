@@ -61,27 +61,48 @@ def plot_learning_curve(history: Sequence[Mapping[str, Any]], path: str | os.Pat
     _save(fig, path)
 
 
-def plot_trajectories(arrays: Mapping[str, np.ndarray], path: str | os.PathLike[str], title: str = "") -> None:
-    """Commanded targets (dashed, x markers) and realized positions (solid) per UAV over one episode,
-    with the UEs on the ground; ``arrays`` is an ``EpisodeRecord.arrays`` mapping."""
+TRAJECTORY_PANELS = 4
+"""test episodes one trajectory figure shows (one 3-D panel each)"""
+
+
+def plot_trajectories(episodes: Mapping[str, np.ndarray] | Sequence[Mapping[str, np.ndarray]],
+                      path: str | os.PathLike[str], title: str = "", labels: Sequence[str] = ()) -> None:
+    """Realized paths (solid, a dot per slot) and commanded targets (x markers, no line, so that neither hides the
+    other) per UAV, with the UEs on the ground: one 3-D panel per episode (the first :data:`TRAJECTORY_PANELS`),
+    each an ``EpisodeRecord.arrays`` mapping, titled by ``labels``; one legend below the panels."""
+    from matplotlib.lines import Line2D
+
     plt = _figure()
-    q_tgt, q_act, q0 = arrays["q_tgt"], arrays["q_act"], arrays["q_start"]
-    ue = arrays["ue_pos"][0]
-    fig = plt.figure(figsize=(7, 6))
-    ax = fig.add_subplot(projection="3d")
-    ax.scatter(ue[:, 0], ue[:, 1], ue[:, 2], marker="^", color="k", s=25, label="UE")
-    for m in range(q_act.shape[1]):
-        color = f"C{m % 10}"
-        realized = np.vstack([q0[0, m], q_act[:, m]])
-        ax.plot(realized[:, 0], realized[:, 1], realized[:, 2], "-", color=color, lw=1.5,
-                label=f"UAV {m} realized")
-        ax.plot(q_tgt[:, m, 0], q_tgt[:, m, 1], q_tgt[:, m, 2], "x--", color=color, lw=0.8, ms=3,
-                alpha=0.7, label=f"UAV {m} target")
-        ax.scatter(*q0[0, m], color=color, marker="o", s=30)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
-    ax.legend(fontsize=7, loc="upper left", ncol=2)
+    shown = [episodes] if isinstance(episodes, Mapping) else list(episodes)[:TRAJECTORY_PANELS]
+    if not shown:
+        raise ValueError("episodes is empty: nothing to plot")
+    cols = min(2, len(shown))
+    rows = -(-len(shown) // cols)
+    fig = plt.figure(figsize=(5.2 * cols, 4.6 * rows + 0.8))
+    n_uav = shown[0]["q_act"].shape[1]
+    for k, arrays in enumerate(shown):
+        q_tgt, q_act, q0 = arrays["q_tgt"], arrays["q_act"], arrays["q_start"]
+        ue = arrays["ue_pos"][0]
+        ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
+        ax.scatter(ue[:, 0], ue[:, 1], ue[:, 2], marker="^", color="k", s=22)
+        for m in range(n_uav):
+            color = f"C{m % 10}"
+            realized = np.vstack([q0[0, m], q_act[:, m]])
+            ax.plot(realized[:, 0], realized[:, 1], realized[:, 2], "-", color=color, lw=1.6, marker=".", ms=4)
+            ax.scatter(q_tgt[:, m, 0], q_tgt[:, m, 1], q_tgt[:, m, 2], marker="x", color=color, s=28, lw=1.2)
+            ax.scatter(*q0[0, m], color=color, marker="o", s=36, edgecolors="k", linewidths=0.5)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_zlabel("z [m]")
+        if k < len(labels):
+            ax.set_title(labels[k], fontsize=9)
+    handles = [Line2D([], [], color=f"C{m % 10}", lw=2, label=f"UAV {m}") for m in range(n_uav)]
+    handles += [Line2D([], [], color="0.3", lw=1.6, marker=".", label="realized path (one dot per slot)"),
+                Line2D([], [], color="0.3", ls="", marker="x", label="commanded target"),
+                Line2D([], [], color="0.3", ls="", marker="o", label="start"),
+                Line2D([], [], color="k", ls="", marker="^", label="UE")]
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=8, frameon=False)
     if title:
-        ax.set_title(title)
+        fig.suptitle(title)
+    fig.tight_layout(rect=(0, 0.7 / (4.6 * rows + 0.8), 1, 0.96 if title else 1))
     _save(fig, path)
