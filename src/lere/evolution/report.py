@@ -50,7 +50,10 @@ def plot_rounds(result: EvolutionResult, path: Path) -> None:
         ax.ticklabel_format(axis="y", useOffset=False)
         ax.grid(alpha=0.3)
         ax.legend(loc="best")
-    fig.tight_layout()
+    note = _flat_note(result)
+    if note:  # flat lines are no plotting fault: say what they mean
+        fig.text(0.5, 0.01, note, ha="center", va="bottom", fontsize=8, wrap=True)
+    fig.tight_layout(rect=(0, 0.08 if note else 0, 1, 1))
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=120)
     plt.close(fig)
@@ -59,6 +62,21 @@ def plot_rounds(result: EvolutionResult, path: Path) -> None:
 
 UNLEARNED_UPDATES = 1
 """a training that made at most this many gradient updates learned nothing: its policy is its initial one"""
+
+
+def _flat_note(result: EvolutionResult) -> str:
+    """Why the curves of ``evolution.png`` are flat, when they are: no training learned anything (at most
+    UNLEARNED_UPDATES gradient updates each), or every candidate's S_ep lies within the tie margin."""
+    updates = [u for b in result.per_round_best if b is not None for u in (b.get("updates") or {}).values()
+               if u is not None]
+    if updates and max(updates) <= UNLEARNED_UPDATES:
+        return (f"Flat: no candidate learned at this budget (each training made at most {max(updates)} gradient "
+                "update(s)), so every policy is its initial one and the rewards cannot differ in S_ep or PER_ep.")
+    s_ep = [c["S_ep"] for r in result.rounds for c in r["candidates"] if c["S_ep"] is not None]
+    if len(s_ep) > 1 and max(s_ep) - min(s_ep) < TIE_S_EP:
+        return (f"Flat: every candidate's test S_ep lies within {TIE_S_EP:g} bit/s/Hz of the others, which the test "
+                "episodes cannot tell apart at this budget.")
+    return ""
 
 
 def best_ties(result: EvolutionResult) -> tuple[list[str], dict[str, int | None]]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from lere.experiments.core import METHOD_REWARDS, ExperimentOutput, ReproContext, Table
 from lere.experiments.style import METHOD_COLORS, MOTION_STYLES, figure, save_figure
@@ -63,6 +64,14 @@ def run(ctx: ReproContext) -> ExperimentOutput:
                     pm, ps = _smooth(pm, width), _smooth(ps, width)
                     ax_per.plot(ep, pm, color=METHOD_COLORS[method], label=label)
                     ax_per.fill_between(ep, np.maximum(pm - ps, 0), pm + ps, color=METHOD_COLORS[method], alpha=0.12)
+        # the warm-up (uniform or prior actions, no updates yet) is where no curve can be learning
+        config = next(iter(jobs.values())).config
+        warm_end = config.maddpg.warmup_steps / config.scenario.episode_length
+        for ax in (ax_se, ax_per):
+            if warm_end > 0:
+                ax.axvspan(0.5, min(warm_end, len(ep)) + 0.5, color="0.85", alpha=0.6, lw=0,
+                           label=f"warm-up, no updates ({config.maddpg.warmup_steps} steps)")
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # episodes are whole
         ax_se.set(xlabel="training episode", ylabel=r"$\bar S^{dl}_{ep}$ [bit/s/Hz]",
                   title=f"S_ep during training (mean ± std over {len(ctx.preset.seeds)} seeds)")
         ax_se.legend(ncol=2)

@@ -233,7 +233,11 @@ def _plots(out: Path, a: list[dict], b: list[dict], c: list[dict], pr: StudyPres
         target.set_xlabel("horizontal displacement $\\Delta d_{xy}$ [m]")
         target.set_ylabel("mean PER [-]")
         target.set_title("(a) from hover, facing the target")
-        target.legend(fontsize=7)
+        # outside the axes: inside, the dz curves the legend covers (-30 / -20 m, top left) would be hidden
+        if target is ax:
+            target.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5), frameon=False)
+        else:
+            target.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=4, frameon=False)
         target.grid(alpha=0.3)
     _save_png(out / "fig4a_per_vs_displacement.png", fig)
     plt.close(fig)
