@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 
 def _episode(rng: np.random.Generator, t: int = 6, m: int = 3, k: int = 5) -> dict[str, np.ndarray]:
@@ -40,3 +43,47 @@ def test_flat_evolution_curves_say_why(tmp_path):
     assert _flat_note(_result([3.1, 4.2], updates=500)) == ""
     plot_rounds(_result([3.1, 3.1], updates=0), tmp_path / "evolution.png")
     assert (tmp_path / "evolution.png").stat().st_size > 0
+
+
+ROOT = Path(__file__).resolve().parents[1]
+COMMITTED_REPORTS = ("docs/results/quick/report.md", "docs/results/standard/report.md")
+
+
+def _script(name: str):
+    """A module of the checkout's scripts/ folder (not part of the installed package)."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_markdown_renderer_covers_the_reports_markup(tmp_path):
+    render = _script("report_html").render
+    (tmp_path / "f.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    page = render("# T\n\n**label**\n\n- a `x<1` and *y*\n\n| h | k |\n|---|---|\n| 1 | 2 |\n\n![cap](f.png)\n\n"
+                  "> note\n\n```toml\na = 1\n```\n", tmp_path)
+    for part in ("<h1>T</h1>", "<p><strong>label</strong></p>", "<li>a <code>x&lt;1</code> and <em>y</em></li>",
+                 "<th>h</th>", "<td>2</td>", "src='data:image/png;base64,", "<blockquote>note</blockquote>",
+                 "<pre>a = 1</pre>"):
+        assert part in page, part
+
+
+@pytest.mark.parametrize("report", COMMITTED_REPORTS)
+def test_the_committed_report_html_is_its_markdown(report):
+    md = ROOT / report
+    assert md.with_suffix(".html").read_text(encoding="utf-8") == _script("report_html").render(
+        md.read_text(encoding="utf-8"), md.parent), "rerun: python scripts/report_html.py " + report
+
+
+@pytest.mark.slow
+def test_the_report_shows_its_tables_and_figures_in_a_headless_browser(tmp_path):
+    import matplotlib.image
+
+    shot = _script("screenshot_report")
+    if shot.browser() is None:
+        pytest.skip("no headless Chromium here (apt-get install chromium)")
+    png = tmp_path / "report.png"
+    info = shot.screenshot(ROOT / "docs/results/quick/report.html", png)
+    assert info["tables"] >= 10 and info["images"] >= 5 and info["decoded"] == info["images"], info
+    pixels = matplotlib.image.imread(png)
+    assert pixels.shape[1] == shot.WIDTH and pixels.std() > 0.05  # a page with content, not a blank one
