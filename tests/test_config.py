@@ -84,6 +84,10 @@ def test_unknown_and_mistyped_toml_keys(tmp_path):
         load_config(tmp_path / "bad3.toml")
     with pytest.raises(ConfigError, match="does not exist"):
         load_config(tmp_path / "missing.toml")
+    (tmp_path / "bad4.toml").write_text("[scenario.radio]\nn_antennas = 0\n[scenario]\nn_uavs = 4\n")
+    with pytest.raises(ConfigError, match=r"bad4.toml': \[scenario.radio\] n_antennas = 0 is outside the allowed "
+                                          r"range \[1, 256\]$"):  # the file's own words, not RadioParams.n_antennas
+        load_config(tmp_path / "bad4.toml")
 
 
 @given(st.floats(allow_nan=True, allow_infinity=True))

@@ -55,7 +55,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "seed, one layout kept for training and testing, pooled in the report, plus Table "
                              "cross_eval with a new layout every episode beyond the paper) or episode (only that)")
     parser.add_argument("--layout-seeds", type=int, nargs="+", default=None, metavar="N",
-                        help="seeds of the fixed layouts (default: the preset's; smoke and quick 0, standard and paper 0 1 2)")
+                        help="seeds of the fixed layouts (default: the preset's; smoke and quick 0, standard and "
+                             "paper 0 1 2)")
     add_designer_arguments(parser)
     parser.add_argument("--backend", choices=("local", "ray"), default="local",
                         help="where training jobs run: local processes (the preset's worker count) or Ray tasks "
