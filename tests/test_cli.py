@@ -335,6 +335,7 @@ def test_help_states_defaults(capsys):
                               ("reproduce", "quick (the default; its committed run, docs/results/quick, took 29 min "
                                             "25 s wall on 2 cores)"),
                               ("evaluate", "(default RUN/eval; required with --policy)"),
+                              ("evaluate", "kmeans-ppa, lloyd-ppa, random, hover"),
                               ("flight-errors", "--out DIR")):
         with pytest.raises(SystemExit):
             main([command, "--help"])
@@ -540,3 +541,12 @@ def test_the_training_bar_leaves_the_compile_and_the_warm_up_out_of_its_rate(mon
     bar.update(1, learning=True, S_ep="1.00")
     bar.close()
     assert capsys.readouterr().err.splitlines()[-1].startswith("train r (fm): 100%")
+
+
+def test_a_training_bar_without_output_takes_its_updates():
+    from lere.progress import TrainingBar
+
+    bar = TrainingBar(2, 0, "train r (fm)", enabled=False, warm=False)
+    bar.update(1, learning=False, S_ep="1.00")
+    bar.update(1, learning=True, S_ep="1.00")
+    bar.close()

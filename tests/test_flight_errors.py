@@ -67,15 +67,15 @@ def test_csv_rows_match_the_grid(smoke):
     pr = PRESETS["smoke"]
     rows = list(csv.DictReader((out / "fig4a_per_vs_displacement.csv").open()))
     assert len(rows) == len(pr.dxy) * len(pr.dz) - 1               # (0, 0) has no PER
-    assert all(int(r["n"]) == pr.directions for r in rows)
+    assert all(int(r["n"]) == 1 for r in rows)  # facing its move, every direction gives the same PER: one run
     assert all(math.isfinite(float(r["per_mean"])) and float(r["per_mean"]) >= 0 for r in rows)
     rows_b = list(csv.DictReader((out / "fig4b_per_vs_speed.csv").open()))
     assert len(rows_b) == 2 * len(pr.speeds)
 
 
 def test_panel_a_equals_a_direct_fm_run(smoke):
-    # The world is invariant under rotations about z, so with the UAV facing its move the PER does
-    # not depend on the random azimuth: every direction equals one direct run along +x.
+    # The world is invariant under rotations about z, so with the UAV facing its move the PER does not depend on
+    # the azimuth: the study flies one run along +x, and it equals a direct one.
     _, summary = smoke
     row = next(r for r in summary["panels"]["a"] if r["dxy_m"] == 10.0 and r["dz_m"] == -10.0)
     q0 = np.array([[0.0, 0.0, 100.0]])

@@ -284,8 +284,10 @@ def test_cli_bad_input(tmp_path, capsys):
     assert not (tmp_path / "c").exists()
     assert main(["train", "--resume", str(tmp_path / "nowhere")]) == 2
     assert "not a LERE run" in capsys.readouterr().err
-    assert main(["evaluate", "--policy", "nope", "--out", str(tmp_path / "d")]) == 2
-    assert "unknown policy" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:  # argparse's own refusal: --policy lists the baselines
+        main(["evaluate", "--policy", "nope", "--out", str(tmp_path / "d")])
+    assert exc.value.code == 2
+    assert "argument --policy: invalid choice: 'nope'" in capsys.readouterr().err
 
 
 def test_a_run_stored_before_the_altitude_search_loads_with_its_fixed_altitude(tmp_path, reference_run):

@@ -111,6 +111,8 @@ class TrainingBar:
         """``episodes`` more done; ``learning``: the updates have started (the warm-up is over)."""
         self.bar.set_postfix(refresh=False, **postfix)
         self.bar.update(episodes)
+        if self.bar.disable:  # a bar without output (or closed) keeps no clock to restart
+            return
         if learning and not self._warm:
             self._warm = True
             self.bar.bar_format = None

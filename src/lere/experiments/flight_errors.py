@@ -1,7 +1,8 @@
 """The flight-execution-error study of Section IV (the data behind Fig. 4 (a)-(c)).
 
-Every point of a curve is the mean PER = ||q_act - q_tgt|| / ||q_tgt - q_0|| over ``directions``
-random horizontal directions of the move (azimuth uniform in [0, 2 pi)), after one FM slot of
+Every point of panels (b) and (c) is the mean PER = ||q_act - q_tgt|| / ||q_tgt - q_0|| over ``directions``
+random horizontal directions of the move (azimuth uniform in [0, 2 pi), with the sides of the initial velocity and
+of the heading deviation drawn at random), after one FM slot of
 T_f = N_f h from the configured FlightParams (its controller ``profile`` included), with the
 disturbances off (docs/design.md: exactly zero for this study) so that each curve shows the deterministic
 dynamics and controller only. The summary also gives the closed-loop poles, damping and bandwidth of
@@ -9,9 +10,10 @@ the profile (:mod:`lere.flight.analysis`), a 1 m step response and a 50 m move.
 
 The paper does not give the exact setup of Fig. 4; the choices here (documented in the summary):
 
-(a) from level hover, facing the target (no heading deviation): horizontal displacement
-    dxy in [0, 50] m and vertical displacement dz in {0, +-5, +-10, +-15, +-20, +-30} m (point (0, 0) left
-    out); beyond +-15 m the climb / descent caps limit the vertical move within the slot.
+(a) from level hover, facing the target (no heading deviation; one run per point, along +x: facing its move, the
+    UAV's PER is the same in every direction, since the dynamics are invariant under rotations about z):
+    horizontal displacement dxy in [0, 50] m and vertical displacement dz in {0, +-5, +-10, +-15, +-20, +-30} m
+    (point (0, 0) left out); beyond +-15 m the climb / descent caps limit the vertical move within the slot.
 (b) a 30 m horizontal move, initial velocity at theta_v = 90 deg from the desired direction (side
     randomised), speed ||v0|| in [0, 10] m/s; solid: heading along the move; dashed: heading
     deviation 90 deg (side randomised). The UAV starts level with rotors at hover speed.
@@ -95,16 +97,15 @@ def _stats(per_speed: tuple[np.ndarray, np.ndarray]) -> dict[str, float]:
             "end_speed_mean_mps": float(speed.mean())}
 
 
-def _panel_a(params: FlightParams, pr: StudyPreset, rng: np.random.Generator, bar) -> list[dict[str, float]]:
+def _panel_a(params: FlightParams, pr: StudyPreset, bar) -> list[dict[str, float]]:
     rows = []
     for dz in pr.dz:
         for dxy in pr.dxy:
             if dxy == 0.0 and dz == 0.0:
                 continue
-            az = rng.uniform(0.0, 2.0 * math.pi, pr.directions)
-            move = np.column_stack([dxy * np.cos(az), dxy * np.sin(az), np.full(pr.directions, dz)])
-            yaw0 = az if dxy > 0 else rng.uniform(-math.pi, math.pi, pr.directions)   # facing the move
-            per = _per_batch(params, move, np.zeros((pr.directions, 3)), yaw0)
+            # one run along +x, facing it: the dynamics are invariant under rotations about z (disturbances off),
+            # so a UAV facing its move has the same PER in every direction (they agreed to 1e-16)
+            per = _per_batch(params, np.array([[dxy, 0.0, dz]]), np.zeros((1, 3)), np.zeros(1))
             rows.append({"dxy_m": float(dxy), "dz_m": float(dz), **_stats(per)})
             bar.update(1)
     return rows
@@ -271,6 +272,7 @@ def _plots(out: Path, a: list[dict], b: list[dict], c: list[dict], pr: StudyPres
 
 def _summary_text(summary: dict[str, Any]) -> str:
     lines = [f"Flight-error study (Section IV, Fig. 4), preset {summary['preset']!r}, seed {summary['seed']}",
+             f"(a) one run per point (facing its move, every direction gives the same PER); (b), (c) "
              f"{summary['directions']} random directions per point; one slot of {summary['horizon_s']:.2f} s; "
              "disturbances off.", "", "Trends the paper states, and what this model shows:"]
     dz15 = {t["name"]: t for t in summary["trends_dz15"]}
@@ -324,7 +326,7 @@ def run_flight_error_study(params: FlightParams, preset: str, out: Path, seed: i
     n_points = (len(pr.dxy) * len(pr.dz) - (0.0 in pr.dxy and 0.0 in pr.dz)
                 + 2 * len(pr.speeds) + 2 * len(pr.theta_v_deg))
     with progress_bar(total=n_points, desc="flight-errors", unit="point", disable=not progress) as bar:
-        a = _panel_a(params, pr, rng, bar)
+        a = _panel_a(params, pr, bar)
         b = _panel_bc(params, pr, rng, bar, pr.speeds, [pr.fixed_theta_v_deg] * len(pr.speeds), "v0_mps")
         c = _panel_bc(params, pr, rng, bar, [pr.fixed_speed] * len(pr.theta_v_deg), pr.theta_v_deg,
                       "theta_v_deg")
