@@ -63,7 +63,7 @@ def _earlier(out: Path, force: bool) -> list[Path]:
     if earlier and not force:
         more = f" and {len(earlier) - 1} more" if len(earlier) > 1 else ""
         raise UsageError(f"--out {str(out)!r} already holds an evaluation ({earlier[0].name}{more}): choose "
-                              "another --out, or add --force to replace it")
+                         "another --out, or add --force to replace it")
     return earlier
 
 

@@ -133,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
             if not is_evolution:
                 raise UsageError(f"--out {str(out)!r} holds another kind of run (run.json); choose another --out")
             raise UsageError(f"--out {str(out)!r} already holds an evolution run: continue it with "
-                                  f"`lere evolve --resume {out}` or choose another --out")
+                             f"`lere evolve --resume {out}` or choose another --out")
         config, seed, resume = _config(args), seed_of(args), False
     check_backend_and_key(config)
     runner = run_eureka if config.evolution.method == "eureka" else run_lere

@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if (out / "run.json").is_file():
         raise UsageError(f"--out {str(out)!r} holds a training or evolution run (run.json); the study needs "
-                              "a folder of its own")
+                         "a folder of its own")
     check_free_out(out, "the study", args.force)
     params = apply_flight_profile(load_config(args.config), args.flight_profile).scenario.flight
     run_flight_error_study(params, args.preset, out, seed=seed_of(args), progress=not args.no_progress)

@@ -83,10 +83,10 @@ def _check_out(out: Path, force: bool) -> None:
     if out.is_dir() and any(out.iterdir()):
         if not (out / "run.json").is_file():
             raise UsageError(f"--out {str(out)!r} is not empty and holds no LERE run; choose another --out "
-                                  "(--force replaces only LERE runs)")
+                             "(--force replaces only LERE runs)")
         if not force:
             raise UsageError(f"--out {str(out)!r} already holds a run: add --force to replace it, or "
-                                  f"continue it with `lere train --resume {out}`")
+                             f"continue it with `lere train --resume {out}`")
 
 
 def _interrupted(run_dir: Path) -> int:
