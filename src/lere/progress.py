@@ -43,7 +43,7 @@ class LineBar(tqdm):
         """Nothing to clear: a written line stays (tqdm.write() calls this before its message)."""
 
     def close(self) -> None:
-        if not self.disable and hasattr(self, "last_print_t"):
+        if not self.disable and self._last_line:  # a bar never shown (tqdm's delay) ends without a line, as tqdm's
             self._ema_dt = lambda: None  # the final line shows the overall rate, as tqdm's own does
             self.display()
         self.leave = False  # tqdm's leave=True redraws the bar and ends it with a newline: a blank line here

@@ -183,13 +183,15 @@ class ReproContext:
         """Every job's result by key; unfinished jobs run on the context's backend, failed ones again."""
         from lere.progress import progress_bar
 
-        with progress_bar(total=0, desc="training jobs", unit="job", disable=not self.progress) as bar:
+        # shown once the number of jobs to run is known (a delay > 0 keeps the bar from drawing before that)
+        with progress_bar(total=0, desc="training jobs", unit="job", disable=not self.progress, delay=1e-3) as bar:
             def planned(todo: int) -> None:
                 bar.total = todo
-                bar.refresh()
+                if todo:  # all stored: nothing to show
+                    bar.refresh()
 
             def done(job: TrainJob, result: Any) -> None:
-                bar.set_postfix_str(job.name)
+                bar.set_postfix_str(f"last: {job.name}", refresh=False)
                 bar.update()
 
             results = run_jobs(jobs, self.backend, self.preset.workers, address=self.address, on_done=done,
