@@ -10,12 +10,11 @@ Examples::
 
 Test episode i uses env seed test_seed + i (default 10000, 10001, ...): every policy and both
 execution models see the same UE layouts and initial states. Writes results_N<n>.json and a 3D
-trajectory plot (targets vs realized, UEs on the ground) per motion into --out (default RUN/eval;
-required with --policy).
-An --out that holds an earlier evaluation is refused unless --force, which replaces it: the earlier
-results_*.json and trajectory_*.png that this evaluation did not rewrite are removed after it
-succeeded (so no plot outlives its results). A run is re-evaluated
-only at the antenna number N it was trained at (train per N).
+trajectory figure (targets vs realized, UEs on the ground; the first four test episodes) per motion
+into --out (default RUN/eval; required with --policy). An --out that holds an earlier evaluation is
+refused unless --force, which replaces it: the earlier results_*.json and trajectory_*.png that this
+evaluation did not rewrite are removed after it succeeded (so no plot outlives its results). A run
+is re-evaluated only at the antenna number N it was trained at (train per N).
 """
 
 from __future__ import annotations
