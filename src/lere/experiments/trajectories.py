@@ -41,8 +41,8 @@ def run(ctx: ReproContext) -> ExperimentOutput:
         panels = [{**d, "ue_pos": d["ue_pos"][None]} for d in episodes]
         plot_trajectories(panels, ctx.figures_dir / fname, title=f"{name} under FM execution",
                           labels=[f"test episode {i + 1}: S_ep = {s:.2f} bit/s/Hz" for i, s in enumerate(s_eps)])
-        out.figures.append((f"Trajectory tests of {name} under FM execution (the first {len(episodes)} test "
-                            "seeds)", f"figures/{fname}"))
+        seeds = "the first test seed" if len(episodes) == 1 else f"the first {len(episodes)} test seeds"
+        out.figures.append((f"Trajectory tests of {name} under FM execution ({seeds})", f"figures/{fname}"))
     out.tables.append(Table(name="trajectories", caption="The first plotted test episode (same test configuration)",
                             columns=["policy", "S_ep", "S_ep paper", "mean ||q_act - q_tgt|| [m]"], rows=rows))
     return out
