@@ -109,6 +109,9 @@ both (:func:`lere.marl.rundir.load_run_config`). Options whose defaults keep the
 
 from __future__ import annotations
 
+import dataclasses
+import types
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -139,6 +142,17 @@ def step_info(record: StepRecord, breakdown: Any) -> dict[str, Any]:
     ``S_dl`` (the slot's mean SE), ``per`` and ``position_error`` (M,)."""
     return {"record": record, "reward_terms": breakdown, "S_dl": record.se_mean, "per": record.per,
             "position_error": record.position_error}
+
+
+def _plain(value: Any) -> Any:
+    """A dataclass, namespace or mapping as nested plain dicts; arrays and numbers left as they are (not copied)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, types.SimpleNamespace):  # a reward may return its breakdown as one
+        return {k: _plain(v) for k, v in vars(value).items()}
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
 
 
 class UavCellFreeEnv(ParallelEnv):
@@ -229,7 +243,10 @@ class UavCellFreeEnv(ParallelEnv):
         reward_d = {a: float(rewards[i]) for i, a in enumerate(agents)}
         terminations = {a: False for a in agents}
         truncations = {a: done for a in agents}
-        infos = {a: {"record": info["record"], "reward_terms": info["reward_terms"], "S_dl": info["S_dl"],
+        # PettingZoo's infos are plain data (dicts of arrays and numbers), which its checks compare field by field;
+        # the dataclasses themselves are step_arrays' info
+        record, terms = _plain(info["record"]), _plain(info["reward_terms"])
+        infos = {a: {"record": record, "reward_terms": terms, "S_dl": info["S_dl"],
                      "per": float(info["per"][i]), "position_error": float(info["position_error"][i])}
                  for i, a in enumerate(agents)}
         return observations, reward_d, terminations, truncations, infos
