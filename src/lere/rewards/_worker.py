@@ -11,7 +11,10 @@ swallowed the exception (``finally: return``). What no interpreter-level timer c
 ``while True: try/finally: continue``) the parent ends by killing this process.
 
 Messages are ``<length u32><kind u8><payload>`` on fd 0 (in) and a private duplicate of fd 1 (out); only
-bytes of a fixed layout and JSON go back to the parent.
+bytes of a fixed layout and JSON go back to the parent. A step's arrays do not travel on the pipe: the parent
+writes them into a shared file (its descriptor and size are the command line's second and third arguments),
+which this process maps read-only before it confines itself, so that the record's arrays are views built once
+per layout and the STEP message holds only the call's header.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import ctypes
 import ctypes.util
 import json
 import math
+import mmap
 import os
 import pickle
 import resource
@@ -200,6 +204,7 @@ class _Timer:
         self.armed = False
         self.fired = False
         self.cpu_hard = resource.getrlimit(resource.RLIMIT_CPU)[1]
+        self.cpu_soft = -1  # the soft limit last set: setrlimit again only when it changes
         signal.signal(signal.SIGALRM, self._on_alarm)
 
     def _on_alarm(self, signum: int, frame: Any) -> None:
@@ -211,7 +216,10 @@ class _Timer:
         used = resource.getrusage(resource.RUSAGE_SELF)
         cpu = int(used.ru_utime + used.ru_stime + limit_s) + 2  # whole seconds; SIGXCPU ends the process
         hard = self.cpu_hard
-        resource.setrlimit(resource.RLIMIT_CPU, (cpu if hard == resource.RLIM_INFINITY else min(cpu, hard), hard))
+        cpu = cpu if hard == resource.RLIM_INFINITY else min(cpu, hard)
+        if cpu != self.cpu_soft:
+            resource.setrlimit(resource.RLIMIT_CPU, (cpu, hard))
+            self.cpu_soft = cpu
         self.fired = False
         self.armed = True
         signal.setitimer(signal.ITIMER_REAL, limit_s, REFIRE_S)
@@ -263,14 +271,17 @@ def _guarded(timer: _Timer, limit_s: float, fn: Any, *args: Any) -> Any:
 # ---- the reward ----------------------------------------------------------------------------------------
 class _Served:
     """The loaded reward and the record layout the parent last sent: the scalar fields (packed after the call
-    header) and the array fields (float64, C order, one after the other) with their per-slot shapes."""
+    header) and the array fields (float64, C order, one after the other) with their per-slot shapes; a step's
+    arrays are :attr:`views` of the shared file, mapped read-only."""
 
-    def __init__(self, reward: HybridReward) -> None:
+    def __init__(self, reward: HybridReward, shared: mmap.mmap) -> None:
         self.reward = reward
+        self.shared = shared
         self.scalars: tuple[str, ...] = ()
         self.arrays: tuple[tuple[str, int, int, tuple[int, ...]], ...] = ()
         self.step = _STEP
         self.size = 0
+        self.views: dict[str, np.ndarray] = {}
 
     def set_layout(self, layout: tuple[tuple[str, ...], tuple[tuple[str, tuple[int, ...]], ...]]) -> None:
         scalars, arrays = layout
@@ -283,6 +294,10 @@ class _Served:
             start += size
         self.arrays = tuple(spans)
         self.size = start
+        if 8 * start > len(self.shared):  # the parent checks this; a layout has no answer, so end the protocol
+            raise SystemExit("the layout does not fit the shared file")
+        flat = np.frombuffer(self.shared, np.float64, start)  # read-only, as the map is
+        self.views = {name: flat[lo:hi].reshape(shape) for name, lo, hi, shape in spans}
 
     def score(self, ctx: RewardContext) -> np.ndarray:
         """total (M,), global terms (G,), local terms (L*M,) of one slot, concatenated in the weights' order."""
@@ -294,15 +309,14 @@ class _Served:
 
 
 def _step_fields(served: _Served, payload: bytes) -> tuple[float, dict[str, Any]]:
+    """The call's limit and the step's fields: the header's numbers and the arrays the parent wrote."""
     head = served.step
-    if len(payload) != head.size + 8 * served.size:
-        raise _Failure("runtime", "the step record does not match the layout sent")
-    limit_s, t, n_slots, *scalars = head.unpack_from(payload)
-    fields: dict[str, Any] = dict(zip(served.scalars, scalars))
+    if len(payload) != head.size:
+        raise _Failure("runtime", "the step header does not match the layout sent")
+    limit_s, t, n_slots, *scalars = head.unpack(payload)
+    fields: dict[str, Any] = dict(served.views)
+    fields.update(zip(served.scalars, scalars))
     fields["t"], fields["n_slots"] = t, n_slots
-    flat = np.frombuffer(payload, np.float64, served.size, head.size)  # read-only: a view of immutable bytes
-    for name, start, stop, shape in served.arrays:
-        fields[name] = flat[start:stop].reshape(shape)
     return limit_s, fields
 
 
@@ -324,7 +338,7 @@ def _episode_arrays(served: _Served, payload: bytes) -> tuple[float, int, dict[s
     return limit_s, n_slots, arrays
 
 
-def _load(timer: _Timer, modules: Mapping[str, Any], request: dict[str, Any]) -> _Served:
+def _load(timer: _Timer, modules: Mapping[str, Any], request: dict[str, Any], shared: mmap.mmap) -> _Served:
     limit_s = float(request["limit_s"])
     weights = request["weights"]
 
@@ -341,18 +355,24 @@ def _load(timer: _Timer, modules: Mapping[str, Any], request: dict[str, Any]) ->
                 raise RewardRejected("output", f"check record {i}: {exc.reason}") from None
         return reward
 
-    return _Served(_guarded(timer, limit_s, run))
+    return _Served(_guarded(timer, limit_s, run), shared)
 
 
-def _read_exact(n: int) -> bytes | None:
-    chunks, left = [], n
-    while left:
-        chunk = os.read(0, left)
-        if not chunk:
-            return None
-        chunks.append(chunk)
-        left -= len(chunk)
-    return b"".join(chunks)
+class _Reader:
+    """Messages from fd 0, read in as few calls as the pipe allows (a layout and the step after it may come in
+    one read)."""
+
+    def __init__(self) -> None:
+        self.pending = b""
+
+    def read_exact(self, n: int) -> bytes | None:
+        while len(self.pending) < n:
+            chunk = os.read(0, max(n - len(self.pending), 1 << 16))
+            if not chunk:
+                return None
+            self.pending += chunk
+        data, self.pending = self.pending[:n], self.pending[n:]
+        return data
 
 
 def _send(fd: int, kind: bytes, payload: bytes) -> None:
@@ -361,21 +381,22 @@ def _send(fd: int, kind: bytes, payload: bytes) -> None:
         view = view[os.write(fd, view):]
 
 
-def serve(out: int, modules: Mapping[str, Any]) -> None:
+def serve(out: int, modules: Mapping[str, Any], shared: mmap.mmap) -> None:
     """Answer the parent's requests until it closes the pipe."""
     timer = _Timer()
+    reader = _Reader()
     served: _Served | None = None
     while True:
-        header = _read_exact(_HEADER.size)
+        header = reader.read_exact(_HEADER.size)
         if header is None:
             return
         length, kind = _HEADER.unpack(header)
-        payload = _read_exact(length)
+        payload = reader.read_exact(length)
         if payload is None:
             return
         try:
             if kind == ord("L"):
-                served = _load(timer, modules, pickle.loads(payload))  # noqa: S301 - the parent's own request
+                served = _load(timer, modules, pickle.loads(payload), shared)  # noqa: S301 - the parent's own request
                 _send(out, b"J", json.dumps({"ok": True}).encode())
                 continue
             if served is None:
@@ -405,10 +426,14 @@ def serve(out: int, modules: Mapping[str, Any]) -> None:
 
 
 def main() -> None:
-    """Entry point: ``memory_mb`` on the command line, requests on stdin."""
-    memory_mb = float(sys.argv[1])
+    """Entry point: ``memory_mb``, the shared file's descriptor and size on the command line, requests on stdin."""
+    memory_mb, shared_fd, shared_size = float(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
+    # PROT_READ: neither the record's arrays nor their base can be written from here; the map holds a
+    # descriptor of its own (counted in the limit confine() sets), so the inherited one is closed
+    shared = mmap.mmap(shared_fd, shared_size, mmap.MAP_SHARED, mmap.PROT_READ)
+    os.close(shared_fd)
     np.seterr(all="ignore")  # a reward's overflow is judged on its values, not reported as a warning
     modules = read_only_modules()
     out, held = confine(memory_mb)
     _send(out, b"R", json.dumps(held).encode())
-    serve(out, modules)
+    serve(out, modules, shared)

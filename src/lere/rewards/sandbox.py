@@ -5,7 +5,8 @@ See docs/design.md "Reward sandbox" (the threat model).
 :func:`lere.rewards.load_reward` returns a :class:`SandboxedReward`: a :class:`~lere.rewards.HybridReward`
 whose code is loaded, checked and evaluated only in a persistent worker process
 (:mod:`lere.rewards._worker`), one per loaded reward. Arrays go in, rewards come back: one round trip per
-slot (all agents, all terms) and one per logged episode. The parent reads nothing back but a fixed layout
+slot (all agents, all terms) and one per logged episode. A slot's arrays are written into a file shared with
+the worker (which maps it read-only), so that its message on the pipe is only the call's header. The parent reads nothing back but a fixed layout
 of float64 values (checked again here: finite and within :data:`~lere.rewards.screening.MAX_REWARD`) and
 JSON verdicts, and enforces a wall-clock deadline of its own on every request (the call's limit plus
 :data:`KILL_GRACE_S`): past it the worker is killed, which ends what no timer inside it can (a C-level
@@ -17,6 +18,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import mmap
+import operator
 import os
 import pickle
 import select
@@ -24,6 +27,7 @@ import signal
 import struct
 import subprocess
 import sys
+import tempfile
 import time
 import weakref
 from collections.abc import Sequence
@@ -53,6 +57,14 @@ _SCALAR_FIELDS = tuple(f.name for f in dataclasses.fields(StepRecord) if f.name 
 _ARRAY_FIELDS = tuple(name for name in STEP_ARRAY_FIELDS if name not in _SCALAR_FIELDS)
 _STEP_HEAD = struct.Struct(_STEP.format + "d" * len(_SCALAR_FIELDS))
 _MAX_VERDICT = 1 << 16
+SHARED_BYTES = 64 << 20
+"""capacity of the file that carries a step's arrays to the worker (virtual: only the pages written take
+memory); the worker maps all of it before it confines itself, as a new map needs a new descriptor"""
+# one C call each for what a step reads from its record (the per-call Python work runs on cold caches)
+_record_arrays = operator.attrgetter(*_ARRAY_FIELDS)
+_record_scalars = operator.attrgetter(*_SCALAR_FIELDS)
+_shape = operator.attrgetter("shape")
+_in_range = MAX_REWARD.__ge__  # of abs(value): False for NaN too
 
 
 class WorkerFailure(Exception):
@@ -82,13 +94,20 @@ class RewardWorker:
     """One worker process: started, confined and ready; :meth:`request` is one round trip under a deadline."""
 
     def __init__(self, memory_mb: float) -> None:
+        # a step's arrays: an anonymous file (memfd on Linux) that only the two processes hold
+        self._shared_file = (os.fdopen(os.memfd_create("lere-reward-step"), "r+b") if hasattr(os, "memfd_create")
+                             else tempfile.TemporaryFile())
+        self._shared_file.truncate(SHARED_BYTES)
+        shared_fd = self._shared_file.fileno()
+        self._shared = mmap.mmap(shared_fd, SHARED_BYTES)
         # -I: no PYTHONPATH, user site or current directory; the path to this package is set explicitly
         boot = (f"import sys; sys.path.insert(0, {_source_root()!r}); "
                 "from lere.rewards._worker import main; main()")
         self.proc = subprocess.Popen(
-            [sys.executable, "-I", "-c", boot, repr(float(memory_mb))], stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, close_fds=True, start_new_session=True,
-            env=_worker_environment())
+            [sys.executable, "-I", "-c", boot, repr(float(memory_mb)), str(shared_fd), str(SHARED_BYTES)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, close_fds=True, pass_fds=(shared_fd,),
+            start_new_session=True, env=_worker_environment())
         self._in = self.proc.stdin.fileno()
         self._out = self.proc.stdout.fileno()
         self._poll = select.poll()
@@ -106,6 +125,20 @@ class RewardWorker:
         self.proc.wait()
         for pipe in (self.proc.stdin, self.proc.stdout):
             pipe.close()
+        self._shared.close()
+        self._shared_file.close()
+
+    def set_layout(self, layout: bytes, n_bytes: int) -> None:
+        """Send a record layout whose arrays take ``n_bytes`` (a layout message has no answer)."""
+        if n_bytes > SHARED_BYTES:
+            raise WorkerFailure("runtime", f"a step record of {n_bytes} bytes exceeds the {SHARED_BYTES} bytes "
+                                           "shared with the worker")
+        self.send(b"Y", layout)
+
+    def write_arrays(self, arrays: Sequence[np.ndarray]) -> None:
+        """A step's arrays (float64, C order) into the shared file, one after the other."""
+        data = b"".join(arrays)
+        self._shared[:len(data)] = data
 
     def send(self, kind: bytes, payload: bytes) -> None:
         """A request without an answer (the record layout)."""
@@ -121,15 +154,16 @@ class RewardWorker:
         self.send(kind, payload)
         return self._receive(time.monotonic() + limit_s + KILL_GRACE_S, max_reply, "call")
 
-    def _read(self, n: int, deadline: float) -> bytes:
-        chunks, left = [], n
-        while left:
+    def _read(self, n: int, deadline: float, at_most: int = 0) -> bytes:
+        """``n`` bytes, or up to ``at_most`` where that many are there already."""
+        chunks, left, most = [], n, max(n, at_most)
+        while left > 0:
             if not self._poll.poll(max(0, int((deadline - time.monotonic()) * 1000) + 1)):
                 if time.monotonic() >= deadline:
                     self.kill()
                     raise WorkerFailure("timeout", "no answer before the parent's deadline; the worker was killed")
                 continue
-            chunk = os.read(self._out, left)
+            chunk = os.read(self._out, most)
             if not chunk:
                 self.proc.wait()
                 code = self.proc.returncode
@@ -139,14 +173,18 @@ class RewardWorker:
                 raise WorkerFailure("runtime", f"the worker died (exit code {code})")
             chunks.append(chunk)
             left -= len(chunk)
+            most -= len(chunk)
         return b"".join(chunks)
 
     def _receive(self, deadline: float, max_reply: int, what: str) -> tuple[bytes, bytes]:
-        length, kind = _HEADER.unpack(self._read(_HEADER.size, deadline))
-        if length > max(max_reply, _MAX_VERDICT):
+        # the worker writes a message in one call: mostly one read has all of it
+        data = self._read(_HEADER.size, deadline, _HEADER.size + max_reply)
+        length, kind = _HEADER.unpack_from(data)
+        if length > max(max_reply, _MAX_VERDICT) or len(data) > _HEADER.size + length:
             self.kill()
-            raise WorkerFailure("runtime", f"the worker's answer to a {what} is {length} bytes, out of protocol")
-        return bytes([kind]), self._read(length, deadline)
+            raise WorkerFailure("runtime", f"the worker's answer to a {what} is out of protocol ({length} bytes)")
+        rest = _HEADER.size + length - len(data)
+        return bytes([kind]), data[_HEADER.size:] + (self._read(rest, deadline) if rest else b"")
 
 
 def _close(slot: list[RewardWorker | None]) -> None:
@@ -255,15 +293,17 @@ class SandboxedReward(HybridReward):
         if answer != b"F" or len(data) != 8 * n_values:
             self._fail_protocol(answer)
         values = np.frombuffer(data, np.float64)  # read-only, a view of the answer's bytes
-        if not (np.abs(values) <= MAX_REWARD).all():  # the worker checks too; the parent trusts only itself
+        # the worker checks too; the parent trusts only itself (in Python: a few values, cheaper than numpy)
+        if not all(map(_in_range, map(abs, values.tolist()))):
             _close(self._slot)
             raise WorkerFailure("output", f"the worker returned values outside [-{MAX_REWARD:g}, {MAX_REWARD:g}]")
         return values
 
     def _send_layout(self, shapes: tuple[tuple[int, ...], ...]) -> None:
-        """The arrays' per-slot shapes, sent when they change (a layout message has no answer)."""
+        """The arrays' per-slot shapes, sent when they change."""
         if shapes != self._shapes:
-            self._slot[0].send(b"Y", pickle.dumps((_SCALAR_FIELDS, tuple(zip(_ARRAY_FIELDS, shapes)))))
+            self._slot[0].set_layout(pickle.dumps((_SCALAR_FIELDS, tuple(zip(_ARRAY_FIELDS, shapes)))),
+                                     8 * sum(int(np.prod(shape)) for shape in shapes))
             self._shapes = shapes
 
     def _error(self, exc: Exception, where: str, limit_s: float) -> RewardEvaluationError:
@@ -283,14 +323,13 @@ class SandboxedReward(HybridReward):
             raise ValueError(f"record must be a StepRecord, got {type(record).__name__}")
         limit_s = float(hybrid.STEP_TIME_LIMIT_S)  # read per call: a caller may change the module's limit
         n_uavs = int(record.q_act.shape[0])
-        arrays = [getattr(record, name) for name in _ARRAY_FIELDS]
+        arrays = _record_arrays(record)
         try:
-            self._worker()
-            self._send_layout(tuple(a.shape for a in arrays))
-            payload = b"".join([_STEP_HEAD.pack(limit_s, int(record.t), int(record.n_slots),
-                                                *(getattr(record, name) for name in _SCALAR_FIELDS)),
-                                *(a.data for a in arrays)])
-            out = self._values(b"S", payload, limit_s, n_uavs * (1 + len(self._lnames)) + len(self._gnames))
+            worker = self._worker()
+            self._send_layout(tuple(map(_shape, arrays)))
+            worker.write_arrays(arrays)  # float64, C order (StepRecord makes them so) and of the layout's shapes
+            header = _STEP_HEAD.pack(limit_s, int(record.t), int(record.n_slots), *_record_scalars(record))
+            out = self._values(b"S", header, limit_s, n_uavs * (1 + len(self._lnames)) + len(self._gnames))
         except (WorkerFailure, _Verdict) as exc:
             raise self._error(exc, f"at slot t={record.t}", limit_s) from None
         n_global = len(self._gnames)
