@@ -6,11 +6,11 @@ See docs/design.md "Reward sandbox" (the threat model).
 whose code is loaded, checked and evaluated only in a persistent worker process
 (:mod:`lere.rewards._worker`), one per loaded reward. Arrays go in, rewards come back: one round trip per
 slot (all agents, all terms) and one per logged episode. A slot's arrays are written into a file shared with
-the worker (which maps it read-only), so that its message on the pipe is only the call's header. The parent reads nothing back but a fixed layout
-of float64 values (checked again here: finite and within :data:`~lere.rewards.screening.MAX_REWARD`) and
-JSON verdicts, and enforces a wall-clock deadline of its own on every request (the call's limit plus
-:data:`KILL_GRACE_S`): past it the worker is killed, which ends what no timer inside it can (a C-level
-computation, ``while True: try/finally: continue``). A worker that overran, exceeded its memory, died or
+the worker (which maps it read-only), so that its message on the pipe is only the call's header. The parent
+reads nothing back but a fixed layout of float64 values (checked again here: finite and within
+:data:`~lere.rewards.screening.MAX_REWARD`) and JSON verdicts, and enforces a wall-clock deadline of its own on
+every request (the call's limit plus :data:`KILL_GRACE_S`): past it the worker is killed, which ends what no
+timer inside it can (a C-level computation, ``while True: try/finally: continue``). A worker that overran, exceeded its memory, died or
 answered out of protocol is killed; the next call starts a fresh one and loads the code again.
 """
 
@@ -94,12 +94,16 @@ class RewardWorker:
     """One worker process: started, confined and ready; :meth:`request` is one round trip under a deadline."""
 
     def __init__(self, memory_mb: float) -> None:
-        # a step's arrays: an anonymous file (memfd on Linux) that only the two processes hold
-        self._shared_file = (os.fdopen(os.memfd_create("lere-reward-step"), "r+b") if hasattr(os, "memfd_create")
-                             else tempfile.TemporaryFile())
+        # a step's arrays: a file that only the two processes hold (unlinked at once; in memory under /dev/shm),
+        # the worker's descriptor read-only, so that no call through its map (madvise(MADV_REMOVE)) can change it
+        fd, path = tempfile.mkstemp(prefix="lere-reward-", dir="/dev/shm" if os.path.isdir("/dev/shm") else None)
+        try:
+            shared_fd = os.open(path, os.O_RDONLY)
+        finally:
+            os.unlink(path)
+        self._shared_file = os.fdopen(fd, "r+b")
         self._shared_file.truncate(SHARED_BYTES)
-        shared_fd = self._shared_file.fileno()
-        self._shared = mmap.mmap(shared_fd, SHARED_BYTES)
+        self._shared = mmap.mmap(fd, SHARED_BYTES)
         # -I: no PYTHONPATH, user site or current directory; the path to this package is set explicitly
         boot = (f"import sys; sys.path.insert(0, {_source_root()!r}); "
                 "from lere.rewards._worker import main; main()")
@@ -108,6 +112,7 @@ class RewardWorker:
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, close_fds=True, pass_fds=(shared_fd,),
             start_new_session=True, env=_worker_environment())
+        os.close(shared_fd)
         self._in = self.proc.stdin.fileno()
         self._out = self.proc.stdout.fileno()
         self._poll = select.poll()
