@@ -10,8 +10,9 @@ the worker (which maps it read-only), so that its message on the pipe is only th
 reads nothing back but a fixed layout of float64 values (checked again here: finite and within
 :data:`~lere.rewards.screening.MAX_REWARD`) and JSON verdicts, and enforces a wall-clock deadline of its own on
 every request (the call's limit plus :data:`KILL_GRACE_S`): past it the worker is killed, which ends what no
-timer inside it can (a C-level computation, ``while True: try/finally: continue``). A worker that overran, exceeded its memory, died or
-answered out of protocol is killed; the next call starts a fresh one and loads the code again.
+timer inside it can (a C-level computation, ``while True: try/finally: continue``). A worker that overran,
+exceeded its memory, died or answered out of protocol is killed; the next call starts a fresh one and loads the
+code again.
 """
 
 from __future__ import annotations
