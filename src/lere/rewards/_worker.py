@@ -30,6 +30,7 @@ import resource
 import signal
 import struct
 import sys
+import time
 import traceback
 import types
 from collections.abc import Mapping
@@ -213,8 +214,8 @@ class _Timer:
             raise _TimeLimit
 
     def arm(self, limit_s: float) -> None:
-        used = resource.getrusage(resource.RUSAGE_SELF)
-        cpu = int(used.ru_utime + used.ru_stime + limit_s) + 2  # whole seconds; SIGXCPU ends the process
+        # process_time: the CPU time RLIMIT_CPU counts, without getrusage's sixteen fields
+        cpu = int(time.process_time() + limit_s) + 2  # whole seconds; SIGXCPU ends the process
         hard = self.cpu_hard
         cpu = cpu if hard == resource.RLIM_INFINITY else min(cpu, hard)
         if cpu != self.cpu_soft:
