@@ -108,12 +108,17 @@ class RewardWorker:
         # -I: no PYTHONPATH, user site or current directory; the path to this package is set explicitly
         boot = (f"import sys; sys.path.insert(0, {_source_root()!r}); "
                 "from lere.rewards._worker import main; main()")
-        self.proc = subprocess.Popen(
-            [sys.executable, "-I", "-c", boot, repr(float(memory_mb)), str(shared_fd), str(SHARED_BYTES)],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, close_fds=True, pass_fds=(shared_fd,),
-            start_new_session=True, env=_worker_environment())
-        os.close(shared_fd)
+        try:
+            self.proc = subprocess.Popen(
+                [sys.executable, "-I", "-c", boot, repr(float(memory_mb)), str(shared_fd), str(SHARED_BYTES)],
+                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, close_fds=True,
+                pass_fds=(shared_fd,), start_new_session=True, env=_worker_environment())
+        except BaseException:
+            self._shared.close()
+            self._shared_file.close()
+            raise
+        finally:
+            os.close(shared_fd)
         self._in = self.proc.stdin.fileno()
         self._out = self.proc.stdout.fileno()
         self._poll = select.poll()
@@ -139,6 +144,12 @@ class RewardWorker:
         if n_bytes > SHARED_BYTES:
             raise WorkerFailure("runtime", f"a step record of {n_bytes} bytes exceeds the {SHARED_BYTES} bytes "
                                            "shared with the worker")
+        if hasattr(os, "posix_fallocate"):  # a full /dev/shm is then an error here, not a SIGBUS on writing
+            try:
+                os.posix_fallocate(self._shared_file.fileno(), 0, max(n_bytes, 1))
+            except OSError as exc:
+                raise WorkerFailure("runtime", f"could not reserve {n_bytes} bytes shared with the worker "
+                                               f"({exc.strerror})") from None
         self.send(b"Y", layout)
 
     def write_arrays(self, arrays: Sequence[np.ndarray]) -> None:
