@@ -46,7 +46,7 @@ def test_flat_evolution_curves_say_why(tmp_path):
 
 
 ROOT = Path(__file__).resolve().parents[1]
-COMMITTED_REPORTS = ("docs/results/quick/report.md", "docs/results/standard/report.md")
+COMMITTED_REPORTS = ("docs/results/quick/report.md", "docs/results/standard/report.md", "docs/results/imfm/report.md")
 
 
 def _script(name: str):
