@@ -11,7 +11,7 @@ from hypothesis import given, settings, strategies as st
 
 from lere.config import ScenarioConfig
 from lere.evolution import prompts
-from lere.evolution.context import component_docs, step_record_fields, system_message
+from lere.evolution.system_prompt import component_docs, step_record_fields, system_message
 from lere.evolution.extract import extract_reward_code
 
 CODE = '''import numpy as np

@@ -14,7 +14,7 @@ from lere.baselines.kmeans_ppa import ppa_mean_se
 from lere.config import MaddpgConfig, ScenarioConfig
 from lere.env import UavCellFreeEnv
 from lere.marl.prior import ObservationPrior, kmeans_centres
-from lere.marl.shared import SharedMADDPG
+from lere.marl.shared_learner import SharedMADDPG
 
 
 def _inertia(points: np.ndarray, centres: np.ndarray) -> float:

@@ -9,7 +9,7 @@ import pytest
 
 from lere.config import ConfigError, LereConfig, MaddpgConfig
 from lere.env import UavCellFreeEnv
-from lere.evolution.shared import GROUP_TRAINER, train_group
+from lere.evolution.relabel import GROUP_TRAINER, train_group
 from lere.jobs import TrainJob
 from lere.marl import apply_preset, make_learner, train
 from lere.marl.rollout import episode_seed

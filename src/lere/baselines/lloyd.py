@@ -11,7 +11,7 @@ is PPA, ``rho_mk = beta_mk / sum_k' beta_mk'`` at the current realized position,
 
 Repeated every slot, the UAVs converge to a centroidal Voronoi configuration of the users. Unlike
 K-means it runs no restarts and no altitude search, and it needs no central unit. The shared learner
-(:mod:`lere.marl.shared`) starts from this rule: its prior is the same computation on the observation.
+(:mod:`lere.marl.shared_learner`) starts from this rule: its prior is the same computation on the observation.
 """
 
 from __future__ import annotations

@@ -37,7 +37,7 @@ DISPARITY_HIGH: float = 0.25
 def _local_metrics(episode: EpisodeRecord) -> dict[str, np.ndarray]:
     """Per-step, per-UAV state variables shown beside rewards: (T, M) arrays."""
     from lere.rewards.components import local_se_share
-    from lere.rewards.context import RewardContext
+    from lere.rewards.reward_context import RewardContext
 
     a = episode.arrays
     share = np.stack([local_se_share(RewardContext.from_episode_arrays(a, t)) for t in range(len(episode))])

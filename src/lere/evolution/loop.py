@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from lere.config import LereConfig, load_config, save_config
-from lere.evolution.context import system_message
+from lere.evolution.system_prompt import system_message
 from lere.evolution.designers import (Budget, BudgetExceeded, Designer, DesignerError, DesignerUnreachable,
                                       DesignRequest, make_designer)
 from lere.evolution.extract import extract_reward_code
@@ -223,7 +223,7 @@ class _Run:
 
     def _train_shared(self, jobs: list[tuple[Candidate, TrainJob]]) -> None:
         """One group job: the candidates share relabelled transitions (``evolution.relabel``)."""
-        from lere.evolution.shared import GROUP_TRAINER
+        from lere.evolution.relabel import GROUP_TRAINER
 
         first = jobs[0][1]
         group = dataclasses.replace(first, name=f"shared-{'-'.join(c.name for c, _ in jobs)}", reward_code="",

@@ -16,7 +16,7 @@ from lere.marl.maddpg import MADDPG, MaddpgPolicy
 from lere.marl.noise import GaussianNoise, OUNoise
 from lere.marl.replay import Batch, ReplayBuffer
 from lere.marl.rollout import Rollout, Transition, episode_seed, run_episode, run_policy_episode
-from lere.marl.shared import SharedMADDPG
+from lere.marl.shared_learner import SharedMADDPG
 from lere.marl.trainer import TRAIN_PRESETS, TrainResult, apply_preset, load_run, resolve_reward, train
 
 __all__ = ["MADDPG", "SharedMADDPG", "Learner", "LEARNERS", "make_learner", "MaddpgPolicy", "ReplayBuffer", "Batch",

@@ -18,7 +18,7 @@ from lere.config import MaddpgConfig, ScenarioConfig
 from lere.env.observation import observation_dim
 from lere.marl.maddpg import MADDPG, MaddpgPolicy
 from lere.marl.replay import Batch
-from lere.marl.shared import SharedMADDPG
+from lere.marl.shared_learner import SharedMADDPG
 
 __all__ = ["Learner", "LEARNERS", "make_learner"]
 

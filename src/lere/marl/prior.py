@@ -26,7 +26,7 @@ u_k - q_m (``ue_rel``), every other UAV's offset q_i - q_m (``nbr_rel``), its ow
 - **PPA power**: rho_mk = beta_mk / sum_k' beta_mk' (Özdogan et al. 2019), written as a power action
   through the env's mapping exactly as :func:`lere.env.actions.power_to_action` does.
 
-The shared learner (:mod:`lere.marl.shared`) feeds the features to its networks and writes its
+The shared learner (:mod:`lere.marl.shared_learner`) feeds the features to its networks and writes its
 action as a residual on the prior (docs/design.md "Learner"). Everything is torch, batched over any
 leading axes, and uses nothing but the observation: the policy stays decentralized.
 """

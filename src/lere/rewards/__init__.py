@@ -20,7 +20,7 @@ from lere.rewards.components import (
     ETA_V,
     POSITION_ERROR_SCALE,
 )
-from lere.rewards.context import COMPONENT_NAMES, ComponentLibrary, RewardContext, describe_context
+from lere.rewards.reward_context import COMPONENT_NAMES, ComponentLibrary, RewardContext, describe_context
 from lere.rewards.hybrid import EpisodeScores, HybridReward, RewardBreakdown, RewardEvaluationError, score_step
 from lere.rewards.library import NAMED_REWARDS, REWARD_ALIASES, get_reward
 from lere.rewards.loader import DEFAULT_MEMORY_MB, DEFAULT_TIMEOUT_S, default_check_records, load_reward

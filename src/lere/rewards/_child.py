@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from lere.rewards.context import RewardContext
+from lere.rewards.reward_context import RewardContext
 from lere.rewards.screening import RewardRejected, check_accumulation, check_terms, exec_restricted
 
 

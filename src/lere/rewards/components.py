@@ -1,7 +1,7 @@
 """Reward components of the paper (Section VIII-B, Table "Hybrid Reward Evolution"), as pure functions.
 
 Every function reads one step record (a :class:`~lere.record.StepRecord`, a
-:class:`~lere.rewards.context.RewardContext`, or anything with the same attributes) and returns a
+:class:`~lere.rewards.reward_context.RewardContext`, or anything with the same attributes) and returns a
 float (global terms) or an (M,) array (local terms). Signs: every component is a magnitude —
 incentives and penalties are both >= 0 — and the reward's weight carries the sign
 (``"P_bou": -0.5``).

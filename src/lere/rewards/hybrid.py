@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from lere.record import EpisodeRecord, StepRecord
-from lere.rewards.context import RewardContext
+from lere.rewards.reward_context import RewardContext
 from lere.rewards.screening import RewardRejected, check_terms, exec_restricted, screen_static
 
 __all__ = ["HybridReward", "RewardBreakdown", "EpisodeScores", "RewardEvaluationError", "STEP_TIME_LIMIT_S",

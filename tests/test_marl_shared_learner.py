@@ -20,7 +20,7 @@ from lere.marl.maddpg import MADDPG
 from lere.marl.noise import OUNoise
 from lere.marl.prior import ObservationPrior
 from lere.marl.replay import Batch, ReplayBuffer
-from lere.marl.shared import PRIOR_CLIP, SharedMADDPG
+from lere.marl.shared_learner import PRIOR_CLIP, SharedMADDPG
 
 SMALL = ScenarioConfig(n_uavs=3, n_ues=5, episode_length=6, se_window=2,
                        radio=RadioParams(realizations=8, eval_realizations=8))

@@ -25,7 +25,7 @@ from lere.jobs import TrainJob
 
 __all__ = ["train_group", "measure", "GROUP_TRAINER"]
 
-GROUP_TRAINER = "lere.evolution.shared:train_group"
+GROUP_TRAINER = "lere.evolution.relabel:train_group"
 
 
 def train_group(job: TrainJob) -> dict[str, Any]:

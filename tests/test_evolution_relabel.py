@@ -10,7 +10,7 @@ import pytest
 from lere.config import LereConfig
 from lere.evolution.offline import PLANNER_GENOMES, render_reward
 from lere.evolution.presets import apply_evolve_preset
-from lere.evolution.shared import GROUP_TRAINER
+from lere.evolution.relabel import GROUP_TRAINER
 from lere.evolution.training import DEFAULT_TRAINER
 from lere.jobs import TrainJob, run_job
 

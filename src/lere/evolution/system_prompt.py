@@ -46,7 +46,7 @@ def step_record_fields() -> tuple[tuple[str, str, str], ...]:
 @cache
 def component_docs() -> tuple[tuple[str, str], ...]:
     """(name, first docstring paragraph) of every ``ctx.c`` component."""
-    from lere.rewards.context import COMPONENT_NAMES, ComponentLibrary
+    from lere.rewards.reward_context import COMPONENT_NAMES, ComponentLibrary
 
     return tuple((name, " ".join((inspect.getdoc(getattr(ComponentLibrary, name)) or "").split("\n\n")[0].split()))
                  for name in COMPONENT_NAMES)
