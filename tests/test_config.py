@@ -22,8 +22,8 @@ def test_defaults_match_paper_table():
     assert math.isclose(r.wavelength, 0.15)
     s = ScenarioConfig()
     assert (s.n_uavs, s.n_ues, s.episode_length) == (4, 10, 100)
-    # the paper's MADDPG (Table) is MaddpgConfig.paper(); the default learner keeps its networks and rates
-    m = MaddpgConfig.paper()
+    # the paper's MADDPG (Table) is MaddpgConfig.paper_maddpg(); the default learner keeps its networks and rates
+    m = MaddpgConfig.paper_maddpg()
     assert m.learner == "paper" and m.hidden == (256, 256)
     assert (m.lr_actor, m.lr_critic, m.gamma, m.tau) == (3e-4, 1e-3, 0.99, 0.001)
     assert (m.buffer_size, m.batch_size) == (50_000, 128)

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from lere.baselines.kmeans_ppa import ppa_mean_se
-from lere.config import MaddpgConfig, ScenarioConfig
+from lere.config import MaddpgConfig, ScenarioConfig, SharedConfig
 from lere.env import UavCellFreeEnv
 from lere.marl.prior import ObservationPrior, kmeans_centres
 from lere.marl.shared_learner import SharedMADDPG
@@ -94,10 +94,10 @@ def test_joint_minibatch_prior_equals_the_per_agent_prior(altitudes):
 
 def test_kmeans_prior_learner_starts_at_its_prior_and_refuses_too_few_ues():
     sc = ScenarioConfig()
-    config = MaddpgConfig(prior="kmeans-ppa")
+    config = MaddpgConfig(shared=SharedConfig(prior="kmeans-ppa"))
     agent = SharedMADDPG(sc, config, seed=0)
     obs = next(_states(sc, 2, 1))[0]
-    prior = ObservationPrior(sc, config.prior_altitude, "kmeans-ppa", config.prior_altitudes)
+    prior = ObservationPrior(sc, config.shared.prior_altitude, "kmeans-ppa", config.shared.prior_altitudes)
     expected = prior_action = prior.action(torch.as_tensor(obs)).numpy()
     # the untrained residual is small, so the action stays near the prior (far steps saturate at the clip)
     assert np.abs(agent.act(obs) - np.clip(expected, -0.9, 0.9)).max() < 0.35

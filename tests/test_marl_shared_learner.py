@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from lere.baselines import LloydPPA, lloyd_targets, make_policy, ppa_power
-from lere.config import PAPER_MADDPG, ConfigError, LereConfig, MaddpgConfig, RadioParams, ScenarioConfig
+from lere.config import PAPER_MADDPG, ConfigError, LereConfig, MaddpgConfig, RadioParams, ScenarioConfig, SharedConfig
 from lere.env import UavCellFreeEnv
 from lere.env.actions import power_to_action
 from lere.marl import apply_preset
@@ -98,7 +98,7 @@ def test_untrained_shared_actor_is_its_prior():
     sc = ScenarioConfig()
     agent = SharedMADDPG(sc, MaddpgConfig(), seed=0)
     config = MaddpgConfig()
-    prior = ObservationPrior(sc, config.prior_altitude, config.prior, config.prior_altitudes)
+    prior = ObservationPrior(sc, config.shared.prior_altitude, config.shared.prior, config.shared.prior_altitudes)
     _, steps = _trajectory(sc, 2, 3)
     for obs, *_ in steps:
         expected = np.clip(prior.action(torch.as_tensor(obs)).numpy(), -PRIOR_CLIP, PRIOR_CLIP)
@@ -146,7 +146,7 @@ def _reference_update(agent: SharedMADDPG, batch: Batch) -> None:
     agent.critic_opt.step()
     q_pi = torch.stack([agent.critic(critic_in(x, a, obs[j], actions[j], mm).reshape(1, -1))[0, 0, 0]
                         for x, a, mm, j in rows_pi])
-    loss = -q_pi.mean() / q_pi.detach().abs().mean() + cfg.anchor_weight * torch.stack(residuals).pow(2).mean()
+    loss = -q_pi.mean() / q_pi.detach().abs().mean() + cfg.shared.anchor_weight * torch.stack(residuals).pow(2).mean()
     agent.actor_opt.zero_grad()
     grads = torch.autograd.grad(loss, list(agent.actor.parameters()))
     for p, g in zip(agent.actor.parameters(), grads):
@@ -158,8 +158,8 @@ def _reference_update(agent: SharedMADDPG, batch: Batch) -> None:
 def test_shared_update_equals_a_per_agent_loop(prior):
     # the reference computes each agent's prior from its own observation; the update clusters the
     # K-means prior once per time step (joint minibatch path)
-    cfg = MaddpgConfig(hidden=(16, 16), batch_size=5, policy_delay=1, target_noise_std=0.0, grad_clip=1e9,
-                       tau=0.5, prior=prior)
+    cfg = MaddpgConfig(hidden=(16, 16), batch_size=5, grad_clip=1e9, tau=0.5,
+                       shared=SharedConfig(policy_delay=1, target_noise_std=0.0, prior=prior))
     agent = SharedMADDPG(SMALL, cfg, seed=3)
     ref = copy.deepcopy(agent)
     _, steps = _trajectory(SMALL, 4, 6)
@@ -190,14 +190,14 @@ def test_policy_delay_and_twin_critics():
         torch.testing.assert_close(v, actor_before[k])
     second = agent.update(buf.sample(4))
     assert "actor_loss" in second and second["residual_rms"] >= 0.0
-    single = SharedMADDPG(SMALL, MaddpgConfig(hidden=(16, 16), twin_critics=False), seed=0)
+    single = SharedMADDPG(SMALL, MaddpgConfig(hidden=(16, 16), shared=SharedConfig(twin_critics=False)), seed=0)
     assert single.critic.n_agents == 1
 
 
 def test_critic_prefit_holds_the_actor_and_tracks_the_critic_target():
     # 3 critic-only updates: the actor and its target stay put, the critic target follows the critic by the
     # soft-update law theta' <- tau theta + (1 - tau) theta'; the 4th update (even, policy_delay 2) is an actor step
-    cfg = dataclasses.replace(TINY, critic_prefit_updates=3, tau=0.3)
+    cfg = dataclasses.replace(TINY, tau=0.3, shared=SharedConfig(critic_prefit_updates=3))
     agent = SharedMADDPG(SMALL, cfg, seed=0)
     buf = ReplayBuffer(100, 3, agent.obs_dim, agent.action_dim, rng=np.random.default_rng(0))
     _, steps = _trajectory(SMALL, 1, 6)
@@ -214,7 +214,7 @@ def test_critic_prefit_holds_the_actor_and_tracks_the_critic_target():
         torch.testing.assert_close(agent.actor_target.state_dict()[k], actor_target[k])
     assert "actor_loss" in agent.update(buf.sample(4))
     with pytest.raises(ConfigError, match="critic_prefit_updates"):
-        MaddpgConfig(critic_prefit_updates=-1)
+        SharedConfig(critic_prefit_updates=-1)
 
 
 def test_state_round_trip_and_learner_mismatch():
@@ -224,7 +224,7 @@ def test_state_round_trip_and_learner_mismatch():
     b = SharedMADDPG(SMALL, TINY, seed=9)
     b.load_state_dict(a.state_dict())
     np.testing.assert_array_equal(a.act(obs, explore=True), b.act(obs, explore=True))   # noise state too
-    paper = MADDPG(3, a.obs_dim, a.action_dim, MaddpgConfig.paper(hidden=(16, 16)))
+    paper = MADDPG(3, a.obs_dim, a.action_dim, MaddpgConfig.paper_maddpg(hidden=(16, 16)))
     with pytest.raises(ValueError, match="learner"):
         paper.load_state_dict(a.state_dict())
     with pytest.raises(ValueError, match="learner"):
@@ -244,41 +244,18 @@ def test_ou_noise_stationary_std_correlation_and_restart():
 
 def test_learner_factory_and_configs():
     assert isinstance(make_learner(SMALL, TINY), SharedMADDPG)
-    assert isinstance(make_learner(SMALL, MaddpgConfig.paper(hidden=(16, 16))), MADDPG)
-    paper = MaddpgConfig.paper()
+    assert isinstance(make_learner(SMALL, MaddpgConfig.paper_maddpg(hidden=(16, 16))), MADDPG)
+    paper = MaddpgConfig.paper_maddpg()
     assert (paper.learner, paper.gamma, paper.tau, paper.batch_size, paper.buffer_size, paper.update_every) == \
         ("paper", 0.99, 0.001, 128, 50_000, 1)
     cfg, _ = apply_preset(LereConfig(), "paper")
     scheduled = {"warmup_steps", "noise_decay_episodes"}                 # the preset's own budget
     assert all(getattr(cfg.maddpg, k) == v for k, v in PAPER_MADDPG.items() if k not in scheduled)
     assert apply_preset(LereConfig(), "quick")[0].maddpg.learner == "shared"
-    with pytest.raises(ConfigError, match="learner"):
-        MaddpgConfig(learner="mappo")
     with pytest.raises(ConfigError, match="prior_altitude"):
-        MaddpgConfig(prior_altitude=1.5)
+        SharedConfig(prior_altitude=1.5)
     with pytest.raises(ConfigError, match="noise"):
         MaddpgConfig(noise="pink")
-
-
-@pytest.mark.parametrize("learner", ["paper", "shared"])
-def test_each_learner_trains_resumes_exactly_and_reloads_as_itself(tmp_path, learner):
-    from lere.config import config_from_dict, config_to_dict
-    from lere.marl import load_run, train
-
-    cfg, _ = apply_preset(LereConfig(), "smoke")
-    if learner == "paper":
-        data = config_to_dict(cfg)
-        data["maddpg"].update({**PAPER_MADDPG, "warmup_steps": 10, "batch_size": 16, "buffer_size": 2_000})
-        cfg = config_from_dict(LereConfig, data)
-    whole = train(cfg, "lere_opt", motion="fm", episodes=4, seed=2, out=tmp_path / "whole", progress=False)
-    train(cfg, "lere_opt", motion="fm", episodes=2, seed=2, out=tmp_path / "part", progress=False)
-    resumed = train(None, None, motion="fm", episodes=4, seed=2, out=tmp_path / "part", resume=True, progress=False)
-    assert [h["return"] for h in resumed.history] == [h["return"] for h in whole.history]
-    assert whole.history[-1]["updates"] > 0
-    _, agent, meta = load_run(tmp_path / "whole")
-    assert isinstance(agent, MADDPG if learner == "paper" else SharedMADDPG)
-    obs = UavCellFreeEnv(cfg.scenario).reset_arrays(seed=0)
-    np.testing.assert_array_equal(agent.act(obs), whole.agent.act(obs))
 
 
 def test_paired_difference_and_comparison_table():

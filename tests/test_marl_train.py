@@ -296,5 +296,16 @@ def test_a_run_stored_before_the_altitude_search_loads_with_its_fixed_altitude(t
     text = (old / "config.toml").read_text()
     assert "prior_altitudes = 7" in text
     (old / "config.toml").write_text(text.replace("prior_altitudes = 7\n", ""))
-    assert load_run(old)[0].maddpg.prior_altitudes == 1
-    assert load_run(reference_run.run_dir)[0].maddpg.prior_altitudes == 7
+    assert load_run(old)[0].maddpg.shared.prior_altitudes == 1
+    assert load_run(reference_run.run_dir)[0].maddpg.shared.prior_altitudes == 7
+
+
+def test_a_run_stored_before_the_learner_sections_loads_its_flat_learner_fields(tmp_path, reference_run):
+    # before each learner had its config class, its fields were MaddpgConfig's own, flat in [maddpg]
+    old = tmp_path / "old"
+    shutil.copytree(reference_run.run_dir, old)
+    text = (old / "config.toml").read_text()
+    flat = text.replace("\n[maddpg.paper]\n", "\n").replace("\n[maddpg.shared]\n", "\n")
+    assert flat != text and "[maddpg.shared]" not in flat
+    (old / "config.toml").write_text(flat)
+    assert load_run(old)[0] == load_run(reference_run.run_dir)[0]

@@ -89,22 +89,6 @@ def test_resume_of_a_parallel_run_equals_the_uninterrupted_one(tmp_path):
     assert resumed.evaluations == reference.evaluations
 
 
-@pytest.mark.parametrize("learner", ["shared", "paper"])
-def test_acting_on_a_batch_of_episodes_equals_acting_on_each(learner):
-    cfg = smoke_config(learner=learner)
-    agent = make_learner(cfg.scenario, cfg.maddpg, seed=0)
-    env = UavCellFreeEnv(cfg.scenario, motion="im")
-    obs = np.stack([env.reset_arrays(seed=s) for s in (0, 1, 2)])
-    batched = agent.act(obs)
-    assert batched.shape == (3, agent.n_agents, agent.action_dim)
-    for e in range(3):
-        np.testing.assert_array_equal(batched[e], agent.act(obs[e]))
-    explored = agent.behaviour_action(obs, step=0)
-    assert explored.shape == batched.shape and np.all(np.abs(explored) <= 1.0)
-    with pytest.raises(ValueError, match="obs must have shape"):
-        agent.act(obs[..., :-1])
-
-
 def test_bad_num_envs_and_relabelled_groups():
     with pytest.raises(ConfigError, match="num_envs"):
         MaddpgConfig(num_envs=0)

@@ -35,11 +35,15 @@ __all__ = [
     "RadioParams",
     "ScenarioConfig",
     "MaddpgConfig",
+    "PaperConfig",
+    "SharedConfig",
     "PAPER_MADDPG",
+    "flat_config_dict",
     "EvolutionConfig",
     "LereConfig",
     "apply_ue_layout",
     "load_config",
+    "read_config_data",
     "save_config",
     "config_from_dict",
     "config_to_dict",
@@ -68,6 +72,50 @@ def apply_ue_layout(config: LereConfig, ue_layout: str | None, layout_seed: int 
 # MADDPG (Section VI-B; Table)
 # ----------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
+class PaperConfig:
+    """The fields only the paper's MADDPG reads (``MaddpgConfig.learner = "paper"``; ``lere.marl.maddpg``)."""
+
+    actor_preact_reg: float = param(1e-3, "L2 weight on the actor's pre-tanh output in the actor loss (the "
+                                    "original MADDPG code's regulariser; keeps tanh out of saturation)", 0.0, None)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
+@dataclass(frozen=True)
+class SharedConfig:
+    """The fields only the shared learner reads (``MaddpgConfig.learner = "shared"``; ``lere.marl.shared_learner``):
+    TD3's pieces, the prior the actions are residuals on and the anchor that holds them near it."""
+
+    twin_critics: bool = param(True, "TD3 clipped double-Q: two critics, the target takes their minimum")
+    policy_delay: int = param(2, "critic updates per actor and target update (TD3)", 1, None)
+    critic_prefit_updates: int = param(0, "critic-only updates before the first actor update (the critic "
+                                       "target still tracks the critic): the actor's first gradients then come from "
+                                       "a critic fitted to the prior's data, not a random one; 0: from the first",
+                                       0, None)
+    target_noise_std: float = param(0.2, "target-policy smoothing noise std (TD3)", 0.0, None)
+    target_noise_clip: float = param(0.5, "clip of the target-policy smoothing noise", 0.0, None)
+    prior: str = param("kmeans-ppa", "the action prior the actor's output is a residual on, computed "
+                       "from the agent's own observation: 'kmeans-ppa' (to my matched K-means centre, PPA power), "
+                       "'lloyd-ppa' (Lloyd step to my Voronoi cell, PPA power; stops in the nearest local "
+                       "optimum) or 'none'",
+                       choices=("lloyd-ppa", "kmeans-ppa", "none"))
+    prior_altitude: float = param(0.25, "the prior's altitude as a fraction of Q's altitude range "
+                                  "(0 = z_min, 1 = z_max); the lloyd-ppa prior, and kmeans-ppa with "
+                                  "prior_altitudes = 1", 0.0, 1.0)
+    prior_altitudes: int = param(7, "(kmeans-ppa prior) common altitudes searched per layout, evenly "
+                                 "spread over Q's range, as K-means-PPA does (highest PPA SE at the K-means "
+                                 "centres; one search per layout); 1: the fixed prior_altitude", 1, 64)
+    anchor_weight: float = param(0.02, "weight of the L2 anchor on the actor's residual (pre-tanh) "
+                                 "against the Q term normalised by its mean magnitude (TD3+BC); it never "
+                                 "decays, so the critic's gradient cannot walk the policy far off the prior "
+                                 "(1.0 keeps the policy at the prior, 0.005 lets it drift below it)", 0.0, None)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
+@dataclass(frozen=True)
 class MaddpgConfig:
     """MADDPG hyper-parameters.
 
@@ -77,8 +125,10 @@ class MaddpgConfig:
     actor updates, and writes each action as a learned residual on a decentralized prior (the step
     toward the agent's own K-means centre, matched to the UAVs, and PPA power, both computed from the
     agent's own observation) held by a non-vanishing anchor. ``"paper"`` is Section VI-B literally: one actor and
-    one critic per UAV on the global observation. :meth:`paper` gives the paper's learner with the
-    paper's Table values. Fields marked "(shared)" are read by the shared learner only.
+    one critic per UAV on the global observation. :meth:`paper_maddpg` gives the paper's learner with the
+    paper's Table values. The fields here are the training loop's and what both learners read; each learner's
+    own fields are its section, named after it (``paper``: :class:`PaperConfig`, ``shared``:
+    :class:`SharedConfig`; TOML ``[maddpg.shared]``), registered with the learner in ``lere.marl.LEARNERS``.
     """
 
     learner: str = param("shared", "architecture: 'shared' (shared actor / agent-centred twin critic, residual "
@@ -111,32 +161,7 @@ class MaddpgConfig:
     noise_std_start: float = param(0.4, "initial exploration std (action units; the OU stationary std)", 0.0, None)
     noise_std_end: float = param(0.15, "final exploration std, the floor after the decay", 0.0, None)
     noise_decay_episodes: int = param(500, "episodes of linear decay from start to end std", 1, None)
-    twin_critics: bool = param(True, "(shared) TD3 clipped double-Q: two critics, the target takes their minimum")
-    policy_delay: int = param(2, "(shared) critic updates per actor and target update (TD3)", 1, None)
-    critic_prefit_updates: int = param(0, "(shared) critic-only updates before the first actor update (the critic "
-                                       "target still tracks the critic): the actor's first gradients then come from "
-                                       "a critic fitted to the prior's data, not a random one; 0: from the first",
-                                       0, None)
-    target_noise_std: float = param(0.2, "(shared) target-policy smoothing noise std (TD3)", 0.0, None)
-    target_noise_clip: float = param(0.5, "(shared) clip of the target-policy smoothing noise", 0.0, None)
-    prior: str = param("kmeans-ppa", "(shared) the action prior the actor's output is a residual on, computed "
-                       "from the agent's own observation: 'kmeans-ppa' (to my matched K-means centre, PPA power), "
-                       "'lloyd-ppa' (Lloyd step to my Voronoi cell, PPA power; stops in the nearest local "
-                       "optimum) or 'none'",
-                       choices=("lloyd-ppa", "kmeans-ppa", "none"))
-    prior_altitude: float = param(0.25, "(shared) the prior's altitude as a fraction of Q's altitude range "
-                                  "(0 = z_min, 1 = z_max); the lloyd-ppa prior, and kmeans-ppa with "
-                                  "prior_altitudes = 1", 0.0, 1.0)
-    prior_altitudes: int = param(7, "(shared, kmeans-ppa prior) common altitudes searched per layout, evenly "
-                                 "spread over Q's range, as K-means-PPA does (highest PPA SE at the K-means "
-                                 "centres; one search per layout); 1: the fixed prior_altitude", 1, 64)
-    anchor_weight: float = param(0.02, "(shared) weight of the L2 anchor on the actor's residual (pre-tanh) "
-                                 "against the Q term normalised by its mean magnitude (TD3+BC); it never "
-                                 "decays, so the critic's gradient cannot walk the policy far off the prior "
-                                 "(1.0 keeps the policy at the prior, 0.005 lets it drift below it)", 0.0, None)
     grad_clip: float = param(1.0, "gradient-norm clip for actor and critic", 0.0, None, lo_open=True)
-    actor_preact_reg: float = param(1e-3, "L2 weight on the actor's pre-tanh output in the actor loss (the "
-                                    "original MADDPG code's regulariser; keeps tanh out of saturation)", 0.0, None)
     eval_every: int = param(25, "episodes between periodic evaluations", 1, None)
     eval_episodes: int = param(5, "episodes per periodic evaluation (fixed test seeds)", 1, None)
     checkpoint_every: int = param(10, "episodes between checkpoints", 1, None)
@@ -145,6 +170,8 @@ class MaddpgConfig:
     eval_seed: int = param(10_000, "first fixed test seed of the periodic evaluations (seeds s, s+1, ...)", 0, None)
     save_buffer: bool = param(True, "keep the replay buffer in checkpoints (a resumed run then equals an "
                               "uninterrupted one; without it the buffer refills from empty)")
+    paper: PaperConfig = field(default_factory=PaperConfig)
+    shared: SharedConfig = field(default_factory=SharedConfig)
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -153,7 +180,7 @@ class MaddpgConfig:
                               f"{self.noise_std_start}; exploration noise decays")
 
     @classmethod
-    def paper(cls, **overrides: Any) -> MaddpgConfig:
+    def paper_maddpg(cls, **overrides: Any) -> MaddpgConfig:
         """Section VI-B's MADDPG with the paper's Table values (gamma 0.99, tau 0.001, batch 128, buffer 5e4,
         an update every step) and Gaussian exploration 0.3 -> 0.05 over 200 episodes after 1000 uniform steps."""
         return cls(**{**PAPER_MADDPG, **overrides})
@@ -165,6 +192,20 @@ PAPER_MADDPG: dict[str, Any] = {"learner": "paper", "gamma": 0.99, "tau": 0.001,
 """The MaddpgConfig fields that differ between the default (shared) learner and the paper's MADDPG:
 Section VI-B's architecture with the Table's gamma, tau, buffer and batch, an update every step, and
 Gaussian exploration; presets named 'paper' apply these."""
+
+
+_FORMERLY_FLAT = ("paper", "shared")
+"""the learner sections whose fields were MaddpgConfig's own before each learner had its config class"""
+
+
+def flat_config_dict(config: LereConfig) -> dict[str, Any]:
+    """:func:`config_to_dict` with the learner sections' fields merged into ``maddpg``: the form job keys,
+    reproduction stamps and budget digests hash, equal to the one they hashed before the sections, so a stored
+    study is neither retrained nor refused."""
+    data = config_to_dict(config)
+    for section in _FORMERLY_FLAT:
+        data["maddpg"].update(data["maddpg"].pop(section))
+    return data
 
 
 # ----------------------------------------------------------------------------------------------
@@ -290,8 +331,11 @@ def config_from_dict(cls: type, data: dict[str, Any], where: str = "") -> Any:
 
 def load_config(path: str | os.PathLike[str] | None = None) -> LereConfig:
     """Read a TOML file into a validated :class:`LereConfig` (defaults for absent keys)."""
-    if path is None:
-        return LereConfig()
+    return LereConfig() if path is None else config_from_dict(LereConfig, read_config_data(path))
+
+
+def read_config_data(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """A config file's TOML as a plain dict (not yet validated)."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"config file {str(path)!r} does not exist")
@@ -299,7 +343,7 @@ def load_config(path: str | os.PathLike[str] | None = None) -> LereConfig:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
-    return config_from_dict(LereConfig, data)
+    return data
 
 
 def save_config(config: LereConfig, path: str | os.PathLike[str]) -> None:

@@ -38,7 +38,7 @@ from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any
 
-from lere.config import LereConfig, config_to_dict
+from lere.config import LereConfig, flat_config_dict
 from lere.io import atomic_write_json
 
 __all__ = ["TrainJob", "run_job", "run_jobs", "stored_result", "save_result", "keyed_config", "LocalBackend",
@@ -55,7 +55,7 @@ _NO_RAY = "backend 'ray' needs Ray, the optional extra: pip install 'lere[ray]' 
 
 def keyed_config(config: LereConfig) -> dict[str, Any]:
     """``config`` as a plain dict without the placement fields: the part that decides a job's result."""
-    data = config_to_dict(config)
+    data = flat_config_dict(config)
     data["evolution"] = {k: v for k, v in data["evolution"].items() if k not in PLACEMENT_FIELDS}
     return data
 

@@ -19,7 +19,7 @@ default = MaddpgConfig()
 
 class PriorPolicy:
     def __init__(self, altitudes):
-        self.prior = ObservationPrior(sc, default.prior_altitude, "kmeans-ppa", altitudes)
+        self.prior = ObservationPrior(sc, default.shared.prior_altitude, "kmeans-ppa", altitudes)
         self.name = f"kmeans-prior-{altitudes}-altitudes"
 
     def reset(self, env):
@@ -32,7 +32,7 @@ class PriorPolicy:
 
 km = np.array(json.load(open("cmp_episode_fm/comparison.json"))["per_layout_S_ep"]["kmeans-ppa"])
 out = {}
-for altitudes in (default.prior_altitudes, 1):
+for altitudes in (default.shared.prior_altitudes, 1):
     r = evaluate(PriorPolicy(altitudes), sc, motion="fm", seeds=list(range(20000, 20020)))
     diff = r.S_ep - km
     print(f"K-means prior alone, {altitudes} altitude(s): S_ep {r.S_ep.mean():.3f} {t_interval(r.S_ep)} "

@@ -10,11 +10,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from lere.config import LereConfig
+from lere.config import LereConfig, flat_config_dict
 from lere.experiments.presets import ReproducePreset
 from lere.experiments.training import REPRO_TRAINER
 from lere.io import atomic_write_json
 from lere.jobs import TrainJob, run_jobs
+from lere.presets import apply_overrides
 
 __all__ = ["Table", "ExperimentOutput", "ReproContext", "METHOD_REWARDS", "s_ep_sample", "budget_of",
            "baseline_budget"]
@@ -37,11 +38,9 @@ def budget_of(jobs: Sequence[TrainJob]) -> dict[str, Any]:
     import hashlib
     import json
 
-    from lere.config import config_to_dict
-
     budgets = []
     for job in jobs:
-        learner = {k: v for k, v in config_to_dict(job.config)["maddpg"].items() if k not in _UNLEARNED}
+        learner = {k: v for k, v in flat_config_dict(job.config)["maddpg"].items() if k not in _UNLEARNED}
         sc = job.config.scenario
         budgets.append({"trained": True, "learner": job.config.maddpg.learner,
                         "learner_config": hashlib.sha256(json.dumps(learner, sort_keys=True).encode()).hexdigest()[:8],
@@ -155,7 +154,7 @@ class ReproContext:
             n_uavs=sc.n_uavs if n_uavs is None else n_uavs, n_ues=sc.n_ues if n_ues is None else n_ues)
         episodes = self.preset.episodes if episodes is None else episodes
         total_steps = episodes * scenario.episode_length
-        m = dataclasses.replace(self.base.maddpg, **self.preset.maddpg)
+        m = apply_overrides(self.base, {"maddpg": self.preset.maddpg}).maddpg
         # Short budgets: start learning after a fifth of the steps and decay exploration over the run.
         # The learning curve: CURVE_POINTS periodic evaluations on seeds apart from the tests' (10_000 + seed ..).
         maddpg = dataclasses.replace(

@@ -97,7 +97,8 @@ class ReproducePreset:
     """the fixed user layouts of the paper's reading (``ScenarioConfig.layout_seed``): every experiment but the
     flight study runs once per layout, and the report pools them (docs/design.md "Reproduction")"""
     maddpg: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
-    """MaddpgConfig fields this budget overrides (the paper's values stay where it overrides none)"""
+    """MaddpgConfig overrides of this budget, nested like a config file (a learner's own fields in its section);
+    the paper's values stay where it overrides none"""
     imfm: ImfmBudget = ImfmBudget(episodes_paper=2, episodes_default=2, episode_length=6, realizations=16,
                                   eval_realizations=16, eval_episodes=2, layouts=(0,), seeds=(0,))
     """the IM -> FM study's budget (``lere reproduce --only imfm``; not part of a default run)"""
@@ -114,7 +115,7 @@ _FAST_LEARNER = MappingProxyType({"hidden": (128, 128), "update_every": 8})
 # default anchor (0.02, chosen on 600-episode runs) saturated actors and stacked the UAVs in a corner within the
 # budget (LERE-FM seed 0 on layout 0: S_ep 1.05). A five times stronger anchor keeps the actor near its prior
 # while it improves on it (docs/design.md "Learner", anchor). Standard's ~2400 updates take the default anchor.
-_QUICK_LEARNER = MappingProxyType({**_FAST_LEARNER, "anchor_weight": 0.1})
+_QUICK_LEARNER = MappingProxyType({**_FAST_LEARNER, "shared": {"anchor_weight": 0.1}})
 
 
 # The IM -> FM study at the paper's T = 100 slots, 3 layouts x 3 seeds: the paper's learner (an update every slot,

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import tomli_w
 
-from lere.config import LereConfig, config_to_dict
+from lere.config import LereConfig, config_to_dict, flat_config_dict
 from lere.experiments import (ablation, antennas, convergence, cross_eval, efficiency, flight_study, imfm, oracle,
                               trajectories, transfer)
 from lere.experiments.claims import compute_claims, flight_trend_counts, weak_policies
@@ -82,7 +82,9 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str,
                      "decentralized K-means-PPA rule each UAV computes from its own observation, which an anchor "
                      "keeps them near (docs/design.md \"Learner\"). The 'paper' preset trains the paper's MADDPG.")
         if learner_overrides:
-            lines.append(f"This preset sets {', '.join(f'{k} = {v}' for k, v in learner_overrides.items())} on that "
+            settings = {k: v for key, value in learner_overrides.items()
+                        for k, v in (value.items() if isinstance(value, Mapping) else [(key, value)])}
+            lines.append(f"This preset sets {', '.join(f'{k} = {v}' for k, v in settings.items())} on that "
                          "learner (lere.experiments.presets says why).")
     if preset != "paper":
         lines.append(f"This is a '{preset}' preset result: small training budgets, shorter episodes and fewer Monte "
@@ -195,7 +197,7 @@ def reproduce(preset: str | ReproducePreset = "quick", out: Path | str = "reprod
         openai_api_key(base.evolution)  # no key for the evolution runs: say so before hours of other experiments
     out = Path(out)
     # a budget of one's own is stamped whole: another budget under the same name is another reproduction
-    stamp = {"preset": _preset_dict(budget) if own_budget else preset, "seed": seed, "config": config_to_dict(base), "ue_layout": ue_layout,
+    stamp = {"preset": _preset_dict(budget) if own_budget else preset, "seed": seed, "config": flat_config_dict(base), "ue_layout": ue_layout,
              "layout_seeds": list(layouts) if ue_layout == "fixed" else []}
     stamp_path = out / "reproduce.json"
     if stamp_path.is_file() and not force:

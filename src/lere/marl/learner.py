@@ -1,26 +1,27 @@
-"""The learner protocol the trainer, evaluation and the evolution engine rely on, and the factory.
+"""The learner protocol the trainer, evaluation and the evolution engine rely on, and the registry.
 
 A learner acts (``act``, ``behaviour_action``), says when to learn (``update_due``), learns from a
 replay minibatch (``update``), exposes its deterministic policy and round-trips its full state.
-``MaddpgConfig.learner`` names the implementation: ``LEARNERS`` maps names to constructors, so a new
-algorithm is one more class and one more entry here.
+``MaddpgConfig.learner`` names the implementation: ``LEARNERS`` maps a name to the learner class and its
+config class, ``MaddpgConfig``'s section of that name (the fields only that learner reads). A new algorithm is
+its module, its config class with the section and the name's choice in :mod:`lere.config` (below every learner,
+so that a config file is validated when it is read), one entry here and its tests, which run over ``LEARNERS``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import torch
 
-from lere.config import MaddpgConfig, ScenarioConfig
-from lere.env.observation import observation_dim
+from lere.config import MaddpgConfig, PaperConfig, ScenarioConfig, SharedConfig
 from lere.marl.maddpg import MADDPG, MaddpgPolicy
 from lere.marl.replay import Batch
 from lere.marl.shared_learner import SharedMADDPG
 
-__all__ = ["Learner", "LEARNERS", "make_learner"]
+__all__ = ["Learner", "LearnerSpec", "LEARNERS", "make_learner"]
 
 
 @runtime_checkable
@@ -31,6 +32,10 @@ class Learner(Protocol):
     config: MaddpgConfig
     episode: int
     updates: int
+
+    @classmethod
+    def for_scenario(cls, scenario: ScenarioConfig, config: MaddpgConfig, device: str | torch.device,
+                     seed: int) -> Learner: ...
 
     def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray: ...
 
@@ -47,19 +52,19 @@ class Learner(Protocol):
     def load_state_dict(self, state: dict[str, Any]) -> None: ...
 
 
-def _paper(scenario: ScenarioConfig, config: MaddpgConfig, device: str | torch.device, seed: int) -> MADDPG:
-    return MADDPG(scenario.n_uavs, observation_dim(scenario), 3 + scenario.n_ues, config, device=device, seed=seed)
+@dataclass(frozen=True)
+class LearnerSpec:
+    """A registered learner: its class (built by ``for_scenario``) and its config class (``MaddpgConfig.<name>``)."""
+
+    learner: type
+    config: type
 
 
-def _shared(scenario: ScenarioConfig, config: MaddpgConfig, device: str | torch.device, seed: int) -> SharedMADDPG:
-    return SharedMADDPG(scenario, config, device=device, seed=seed)
-
-
-LEARNERS: dict[str, Callable[[ScenarioConfig, MaddpgConfig, str | torch.device, int], Learner]] = {
-    "paper": _paper,
-    "shared": _shared,
+LEARNERS: dict[str, LearnerSpec] = {
+    "paper": LearnerSpec(MADDPG, PaperConfig),
+    "shared": LearnerSpec(SharedMADDPG, SharedConfig),
 }
-"""MaddpgConfig.learner -> constructor (scenario, config, device, seed)"""
+"""MaddpgConfig.learner -> the learner class and its config class"""
 
 
 def make_learner(scenario: ScenarioConfig, config: MaddpgConfig, device: str | torch.device = "cpu",
@@ -67,4 +72,4 @@ def make_learner(scenario: ScenarioConfig, config: MaddpgConfig, device: str | t
     """The learner ``config.learner`` names, for ``scenario``'s dimensions."""
     if config.learner not in LEARNERS:
         raise ValueError(f"unknown learner {config.learner!r}; valid: {sorted(LEARNERS)}")
-    return LEARNERS[config.learner](scenario, config, device, int(seed))
+    return LEARNERS[config.learner].learner.for_scenario(scenario, config, device, int(seed))

@@ -22,7 +22,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from lere.config import MaddpgConfig
+from lere.config import MaddpgConfig, ScenarioConfig
+from lere.env.observation import observation_dim
 from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent, frozen_copy, soft_update_
 from lere.marl.noise import make_noise
 from lere.marl.replay import Batch
@@ -89,6 +90,12 @@ class MADDPG:
         # Agent m's critic sees its own fresh action in slot m and the buffer actions elsewhere.
         self._own_slot = torch.eye(m, dtype=torch.float32, device=self.device).view(m, 1, m, 1)
 
+    @classmethod
+    def for_scenario(cls, scenario: ScenarioConfig, config: MaddpgConfig, device: str | torch.device = "cpu",
+                     seed: int = 0) -> MADDPG:
+        """The learner for ``scenario``'s dimensions (the registry's constructor, ``lere.marl.LEARNERS``)."""
+        return cls(scenario.n_uavs, observation_dim(scenario), 3 + scenario.n_ues, config, device=device, seed=seed)
+
     # ------------------------------------------------------------------------------------------
     def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray:
         """Actions (M, A) in [-1, 1] for local observations (M, O), or (E, M, A) for E episodes' (E, M, O);
@@ -142,7 +149,7 @@ class MADDPG:
         q_pi = self.critic(state, joint.reshape(m, b, -1))
         # Plus the original MADDPG code's small L2 penalty on the pre-tanh output (Lowe et al. 2017,
         # openai/maddpg): without it the actor runs into tanh saturation, where its gradient vanishes.
-        actor_loss_m = -q_pi.mean(dim=(1, 2)) + cfg.actor_preact_reg * pre.pow(2).mean(dim=(1, 2))
+        actor_loss_m = -q_pi.mean(dim=(1, 2)) + cfg.paper.actor_preact_reg * pre.pow(2).mean(dim=(1, 2))
         actor_norm = actor_step_and_soft_updates(self, actor_loss_m.sum())
         self.updates += 1
         return {"critic_loss": float(critic_loss_m.detach().mean()), "actor_loss": float(actor_loss_m.detach().mean()),

@@ -71,7 +71,7 @@ class LoopMADDPG:
             pre = self.actors[i][:-1](obs[:, i])          # everything but the final Tanh
             joint = [actions[:, j] if j != i else torch.tanh(pre) for j in range(m)]
             actor_loss = -self.critics[i](torch.cat([state, *joint], dim=1)).mean() \
-                + cfg.actor_preact_reg * pre.pow(2).mean()
+                + cfg.paper.actor_preact_reg * pre.pow(2).mean()
             self.actor_opts[i].zero_grad()
             self.critics[i].zero_grad()
             actor_loss.backward()

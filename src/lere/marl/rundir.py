@@ -13,7 +13,6 @@ import logging
 import math
 import random
 import shutil
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -21,9 +20,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from lere.config import LereConfig, load_config
+from lere.config import LereConfig, config_from_dict, read_config_data
 from lere.io import atomic_write, atomic_write_json, atomic_write_text
-from lere.marl.learner import Learner
+from lere.marl.learner import LEARNERS, Learner
 from lere.marl.replay import ReplayBuffer
 
 log = logging.getLogger("lere.marl")
@@ -76,16 +75,18 @@ def read_run_json(run_dir: Path) -> dict[str, Any]:
 def load_run_config(run_dir: Path) -> LereConfig:
     """A run's stored ``config.toml``, with the learner fields that run had, not today's defaults.
 
-    Fields added to MaddpgConfig after a run was stored would otherwise take their new defaults and
+    A run stored before each learner had its config class keeps a learner's fields flat in ``[maddpg]``; they
+    move into its section. Fields added after a run was stored would otherwise take their new defaults and
     silently change the stored policy: a run without ``prior_altitudes`` flew its K-means prior at the
     fixed ``prior_altitude`` (``prior_altitudes = 1``; the altitude search became the default later)."""
-    path = run_dir / "config.toml"
-    config = load_config(path)
-    with open(path, "rb") as fh:
-        stored = tomllib.load(fh).get("maddpg", {})
-    if "prior_altitudes" not in stored:
-        config = dataclasses.replace(config, maddpg=dataclasses.replace(config.maddpg, prior_altitudes=1))
-    return config
+    data = read_config_data(run_dir / "config.toml")
+    maddpg = data.setdefault("maddpg", {})
+    for name, spec in LEARNERS.items():
+        for f in dataclasses.fields(spec.config):
+            if f.name in maddpg:
+                maddpg.setdefault(name, {})[f.name] = maddpg.pop(f.name)
+    maddpg.setdefault("shared", {}).setdefault("prior_altitudes", 1)
+    return config_from_dict(LereConfig, data)
 
 
 def load_checkpoint(path: Path) -> dict[str, Any]:

@@ -65,15 +65,16 @@ class SharedMADDPG:
         self.device = torch.device(device)
         self.seed = int(seed)
         m = self.n_agents
-        self.prior = ObservationPrior(scenario, config.prior_altitude,
-                                    "lloyd-ppa" if config.prior == "none" else config.prior, config.prior_altitudes)
+        own = config.shared
+        self.prior = ObservationPrior(scenario, own.prior_altitude, "lloyd-ppa" if own.prior == "none" else own.prior,
+                                      own.prior_altitudes)
         blocks = dict(observation_layout(scenario))
         self._own_blocks = torch.cat([torch.arange(blocks[b].start, blocks[b].stop) for b in ("position", "velocity")])
         # others[m] lists the UAVs other than m in ascending index (the order of the nbr_rel block)
         self._others = torch.tensor([[i for i in range(m) if i != j] for j in range(m)], dtype=torch.long)
         self.actor_in = self.obs_dim + self.prior.feature_dim + self.action_dim
         self.critic_in = self.actor_in + self.action_dim + _OTHER_WIDTH * (m - 1)
-        n_q = 2 if config.twin_critics else 1
+        n_q = 2 if own.twin_critics else 1
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(self.seed)
             self.actor = StackedMLP(1, self.actor_in, config.hidden, self.action_dim, output_tanh=False)
@@ -87,12 +88,18 @@ class SharedMADDPG:
         self.updates = 0
         """critic updates done so far"""
 
+    @classmethod
+    def for_scenario(cls, scenario: ScenarioConfig, config: MaddpgConfig, device: str | torch.device = "cpu",
+                     seed: int = 0) -> SharedMADDPG:
+        """The registry's constructor (``lere.marl.LEARNERS``): the same as calling the class."""
+        return cls(scenario, config, device=device, seed=seed)
+
     # ------------------------------------------------------------------------------------------
     def _actor_input(self, obs: torch.Tensor, joint: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
         """Actor input [o, f, p] (..., actor_in) and the prior in pre-tanh space (..., A); ``joint`` for
         minibatches (B, M, O) of joint observations (see ``ObservationPrior.features``)."""
         assignment, prior = self.prior.features(obs, joint)
-        if self.config.prior == "none":
+        if self.config.shared.prior == "none":
             prior = torch.zeros_like(prior)
         x = torch.cat([obs, assignment, prior], dim=-1)
         return x, torch.atanh(torch.clamp(prior, -PRIOR_CLIP, PRIOR_CLIP))
@@ -138,14 +145,14 @@ class SharedMADDPG:
         """One critic step; every ``policy_delay``-th call also an actor step and the soft target updates."""
         t = batch_to_tensors(batch, self.device) if isinstance(batch, Batch) else batch
         obs, actions, rewards, next_obs = t["obs"], t["actions"], t["rewards"], t["next_obs"]
-        cfg = self.config
+        cfg, own = self.config, self.config.shared
         x, prior_z = self._actor_input(obs, joint=True)
         with torch.no_grad():
             next_x, next_prior_z = self._actor_input(next_obs, joint=True)
             next_act = self._policy(self.actor_target, next_x, next_prior_z)[0]
-            if cfg.target_noise_std > 0.0:
+            if own.target_noise_std > 0.0:
                 eps = torch.randn(next_act.shape, generator=self.smoothing_rng, device=self.device)
-                eps = torch.clamp(eps * cfg.target_noise_std, -cfg.target_noise_clip, cfg.target_noise_clip)
+                eps = torch.clamp(eps * own.target_noise_std, -own.target_noise_clip, own.target_noise_clip)
                 next_act = torch.clamp(next_act + eps, -1.0, 1.0)
             q_next = self.critic_target(self._critic_input(next_x, next_act, next_obs, next_act)).min(dim=0).values
             # Eq. (ym) with the clipped double-Q target; time-limit ends bootstrap.
@@ -159,16 +166,16 @@ class SharedMADDPG:
         self.updates += 1
         out = {"critic_loss": float(critic_loss.detach().mean()), "q_mean": float(q.detach().mean()),
                "critic_grad_norm": float(critic_norm.mean())}
-        if self.updates <= cfg.critic_prefit_updates:  # pre-fitting: no actor step, the critic target follows
+        if self.updates <= own.critic_prefit_updates:  # pre-fitting: no actor step, the critic target follows
             soft_update_(self.critic_target, self.critic, cfg.tau)
             return out
-        if self.updates % cfg.policy_delay:
+        if self.updates % own.policy_delay:
             return out
         # Eq. (actorloss) on Q_1, own action fresh, the others' from the buffer; plus the anchor.
         new_act, residual = self._policy(self.actor, x, prior_z)
         q_pi = self.critic(self._critic_input(x, new_act, obs, actions))[0]
         scale = q_pi.detach().abs().mean().clamp_min(1e-6)
-        actor_loss = -q_pi.mean() / scale + cfg.anchor_weight * residual.pow(2).mean()
+        actor_loss = -q_pi.mean() / scale + own.anchor_weight * residual.pow(2).mean()
         actor_norm = actor_step_and_soft_updates(self, actor_loss)
         return {**out, "actor_loss": float(actor_loss.detach()), "actor_grad_norm": float(actor_norm.mean()),
                 "residual_rms": float(residual.detach().pow(2).mean().sqrt())}
