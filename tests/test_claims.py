@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from lere.experiments.claims import (BELOW, FAILS, HOLDS, INSIDE, MISSING, NOT_CONVERGED, OPEN, UNEQUAL, compare,
-                                    compute_claims, flight_trend_counts, magnitude, weak_policies)
+from lere.experiments.claims import (BELOW, FAILS, HOLDS, INSIDE, MISSING, NOT_CONVERGED, OPEN, UNEQUAL,
+                                    below_baselines_verdict, compare, compute_claims, flight_trend_counts, magnitude,
+                                    weak_policies)
 from lere.experiments.core import ExperimentOutput, Table
 from lere.experiments.report import write_report
 
@@ -295,6 +296,10 @@ def test_weak_policies_are_those_below_random_and_hover():
                   rows=[["Human-FM", 1.5], ["LERE-paper-FM", 3.0], ["Random", 1.8], ["Hover", 2.2]])
     assert weak_policies(table) == (["Human-FM"], 2.2)
     assert weak_policies(Table(name="oracle", caption="", columns=["policy", "S_ep"], rows=[["x-FM", 1.0]])) is None
+    verdict = below_baselines_verdict({"oracle": ExperimentOutput(key="oracle", title="oracle", tables=[table])})
+    assert verdict.startswith("At this budget the MADDPG policies ['Human-FM'] score below the random/hover "
+                              "baselines (2.20 bit/s/Hz)")
+    assert below_baselines_verdict({}) is None
 
 
 def test_malformed_sample_names_the_sample():

@@ -29,8 +29,8 @@ from lere.experiments.metrics import (crossed_interval, delta_drop_interval, del
 from lere.marl.evaluation import t_interval
 
 __all__ = ["HOLDS", "FAILS", "OPEN", "MISSING", "UNEQUAL", "NOT_CONVERGED", "INSIDE", "BELOW", "ABOVE", "RULES",
-           "Claim", "compare", "compute_claims", "claims_table", "magnitude", "weak_policies", "flight_trend_counts",
-           "POLICY_NOTE"]
+           "Claim", "compare", "compute_claims", "claims_table", "magnitude", "weak_policies", "below_baselines_verdict",
+           "flight_trend_counts", "POLICY_NOTE"]
 
 HOLDS, FAILS, OPEN, MISSING = "holds", "does not hold", "not resolved at this budget", "not measured"
 UNEQUAL = "not a claim: unequal budgets"
@@ -408,6 +408,20 @@ def weak_policies(table: Table) -> tuple[list[str], float] | None:
         return None
     floor = max(floors)
     return [k for k, v in rows.items() if k.endswith("-FM") and v < floor], floor
+
+
+def below_baselines_verdict(outputs: Mapping[str, ExperimentOutput]) -> str | None:
+    """The verdict on the oracle table's FM-trained policies when some score below the random/hover floor
+    (:func:`weak_policies`): they have not learned the task, which the reward-design claims then rest on; None
+    when none do or there is no oracle table."""
+    table = next((t for t in outputs["oracle"].tables if t.name == "oracle"), None) if "oracle" in outputs else None
+    weak = None if table is None else weak_policies(table)
+    if weak is None or not weak[0]:
+        return None
+    names, floor = weak
+    return (f"At this budget the MADDPG policies {names} score below the random/hover baselines ({floor:.2f} "
+            "bit/s/Hz): they have not learned the task, so the claims table's reward-design comparisons compare "
+            "near-untrained policies.")
 
 
 def flight_trend_counts(table: Table) -> dict[str, tuple[int, int]]:

@@ -21,7 +21,7 @@ import tomli_w
 from lere.config import LereConfig, config_to_dict, flat_config_dict
 from lere.experiments import (ablation, antennas, convergence, cross_eval, efficiency, flight_study, imfm, oracle,
                               trajectories, transfer)
-from lere.experiments.claims import compute_claims, flight_trend_counts, weak_policies
+from lere.experiments.claims import below_baselines_verdict, compute_claims, flight_trend_counts
 from lere.experiments.core import ExperimentOutput, ReproContext
 from lere.experiments.layouts import EPISODE_FOLDER, LAYOUT_FREE, READINGS, layout_folder, pool, reading_config
 from lere.experiments.presets import ReproducePreset, get_preset
@@ -105,13 +105,9 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str,
                           for col, (n, total) in counts.items())
         lines.append(f"Flight model: of the paper's Section IV trends, our model shows {shown} (table in the flight "
                      "section).")
-    table = _table(outputs, "oracle", "oracle")
-    weak = None if table is None else weak_policies(table)
-    if weak is not None and weak[0]:
-        names, floor = weak
-        lines.append(f"At this budget the MADDPG policies {names} score below the random/hover baselines "
-                     f"({floor:.2f} bit/s/Hz): they have not learned the task, so the claims table's reward-design "
-                     "comparisons compare near-untrained policies.")
+    verdict = below_baselines_verdict(outputs)
+    if verdict is not None:
+        lines.append(verdict)
     return lines
 
 
