@@ -11,7 +11,7 @@ from lere.config import ConfigError, LereConfig, MaddpgConfig
 from lere.env import UavCellFreeEnv
 from lere.evolution.relabel import GROUP_TRAINER, train_group
 from lere.jobs import TrainJob
-from lere.marl import apply_preset, make_learner, train
+from lere.marl import apply_preset, train
 from lere.marl.rollout import episode_seed
 from lere.marl.rundir import load_checkpoint
 from lere.rewards import NAMED_REWARDS

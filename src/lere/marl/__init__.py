@@ -17,7 +17,8 @@ from lere.marl.noise import GaussianNoise, OUNoise
 from lere.marl.replay import Batch, ReplayBuffer
 from lere.marl.rollout import Rollout, Transition, episode_seed, run_episode, run_policy_episode
 from lere.marl.shared_learner import SharedMADDPG
-from lere.marl.trainer import TRAIN_PRESETS, TrainResult, apply_preset, load_run, resolve_reward, train
+from lere.marl.rundir import load_run
+from lere.marl.trainer import TRAIN_PRESETS, TrainResult, apply_preset, resolve_reward, train
 
 __all__ = ["MADDPG", "SharedMADDPG", "Learner", "LEARNERS", "make_learner", "MaddpgPolicy", "ReplayBuffer", "Batch",
            "GaussianNoise", "OUNoise", "train", "TrainResult", "evaluate", "EvalResult", "t_interval", "load_run",

@@ -18,7 +18,7 @@ from lere.env.uav_env import MOTIONS
 from lere.io import atomic_write_json
 from lere.marl.evaluation import EvalResult, evaluate
 from lere.marl.plots import plot_trajectories
-from lere.marl.trainer import load_run
+from lere.marl.rundir import load_run
 
 __all__ = ["assess"]
 

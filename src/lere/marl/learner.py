@@ -21,7 +21,7 @@ from lere.marl.maddpg import MADDPG, MaddpgPolicy
 from lere.marl.replay import Batch
 from lere.marl.shared_learner import SharedMADDPG
 
-__all__ = ["Learner", "LearnerSpec", "LEARNERS", "make_learner"]
+__all__ = ["Learner", "LearnerSpec", "LEARNERS", "make_learner", "check_device"]
 
 
 @runtime_checkable
@@ -73,3 +73,16 @@ def make_learner(scenario: ScenarioConfig, config: MaddpgConfig, device: str | t
     if config.learner not in LEARNERS:
         raise ValueError(f"unknown learner {config.learner!r}; valid: {sorted(LEARNERS)}")
     return LEARNERS[config.learner].learner.for_scenario(scenario, config, device, int(seed))
+
+
+def check_device(device: str | torch.device) -> torch.device:
+    """``device`` as a torch device a learner can run on here; anything else is a ValueError."""
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError) as exc:
+        raise ValueError(f"device must be 'cpu' or 'cuda[:i]', got {device!r}") from exc
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError("device='cuda' was requested but no CUDA GPU is available; use device='cpu'")
+    if dev.type not in ("cpu", "cuda"):
+        raise ValueError(f"device must be 'cpu' or 'cuda[:i]', got {device!r}")
+    return dev

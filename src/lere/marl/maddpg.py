@@ -216,9 +216,9 @@ def restore_learner_state(agent: Any, state: dict[str, Any], learner: str) -> No
     """Load :func:`learner_state` into ``agent`` after checking it is for the same learner, dimensions and widths."""
     if state.get("learner", "paper") != learner or state.get("dims") != agent.dims() \
             or list(state.get("hidden", [])) != list(agent.config.hidden):
-        raise ValueError(f"learner state is for learner {state.get('learner', 'paper')!r}, dims {state.get('dims')} "
-                         f"and hidden {state.get('hidden')}; this learner is {learner!r} with dims {agent.dims()} "
-                         f"and hidden {list(agent.config.hidden)}")
+        raise ValueError(f"the learner state was trained for learner {state.get('learner', 'paper')!r}, dims "
+                         f"{state.get('dims')} and hidden {state.get('hidden')}; this learner is {learner!r} with dims "
+                         f"{agent.dims()} and hidden {list(agent.config.hidden)}")
     for name in _STATE_MODULES:
         getattr(agent, name).load_state_dict(state[name])
     agent.noise.load_state_dict(state["noise"])

@@ -1,4 +1,5 @@
-"""A training run's directory: run.json, metrics files, TensorBoard, checkpoints and their exact restore.
+"""A training run's directory: run.json, metrics files, TensorBoard, checkpoints and their exact restore, and
+loading a run (its config, its learner, its run.json).
 
 The layout is described in :mod:`lere.marl.trainer`; every file is written atomically.
 """
@@ -22,7 +23,7 @@ import torch
 
 from lere.config import LereConfig, config_from_dict, read_config_data
 from lere.io import atomic_write, atomic_write_json, atomic_write_text
-from lere.marl.learner import LEARNERS, Learner
+from lere.marl.learner import LEARNERS, Learner, check_device, make_learner
 from lere.marl.replay import ReplayBuffer
 
 log = logging.getLogger("lere.marl")
@@ -30,7 +31,7 @@ log = logging.getLogger("lere.marl")
 CHECKPOINT_FORMAT = "lere-maddpg-checkpoint-v1"
 RUN_FORMAT = "lere-train-run-v1"
 
-__all__ = ["CHECKPOINT_FORMAT", "RUN_FORMAT", "load_run_config", "prepare_run_dir", "mark_run", "read_run_json", "load_checkpoint",
+__all__ = ["CHECKPOINT_FORMAT", "RUN_FORMAT", "load_run", "load_run_config", "prepare_run_dir", "mark_run", "read_run_json", "load_checkpoint",
            "config_diff", "write_metrics", "tensorboard_writer", "checkpoint_state", "save_checkpoint",
            "restore_checkpoint", "stored_reward"]
 
@@ -87,6 +88,23 @@ def load_run_config(run_dir: Path) -> LereConfig:
                 maddpg.setdefault(name, {})[f.name] = maddpg.pop(f.name)
     maddpg.setdefault("shared", {}).setdefault("prior_altitudes", 1)
     return config_from_dict(LereConfig, data)
+
+
+def load_run(run_dir: str | Path, device: str = "cpu") -> tuple[LereConfig, Learner, dict[str, Any]]:
+    """The stored config, the trained learner (from ``checkpoint.pt``) and ``run.json`` of a run, with
+    ``episodes_trained`` and ``env_steps`` from the checkpoint."""
+    run_dir = Path(run_dir)
+    meta = read_run_json(run_dir)
+    config = load_run_config(run_dir)
+    ckpt = load_checkpoint(run_dir / "checkpoint.pt")
+    agent = make_learner(config.scenario, config.maddpg, device=check_device(device),
+                         seed=int(ckpt["agent"].get("seed", 0)))
+    try:
+        agent.load_state_dict(ckpt["agent"])
+    except ValueError as exc:  # the learner's own check of learner, dimensions and widths, said for this run
+        raise ValueError(f"the checkpoint in {str(run_dir)!r} does not fit its config.toml (M={config.scenario.n_uavs}, "
+                         f"K={config.scenario.n_ues}): {exc}") from exc
+    return config, agent, {**meta, "episodes_trained": int(ckpt["episode"]), "env_steps": int(ckpt["env_steps"])}
 
 
 def load_checkpoint(path: Path) -> dict[str, Any]:

@@ -27,7 +27,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from lere.config import LereConfig, save_config
 from lere.env import UavCellFreeEnv, UavCellFreeVecEnv
@@ -35,7 +34,7 @@ from lere.env.uav_env import MOTIONS
 from lere.interrupts import caused_by_ctrl_c
 from lere.io import atomic_write_json, atomic_write_text
 from lere.marl.evaluation import EvalResult, eval_row, evaluate
-from lere.marl.learner import Learner, make_learner
+from lere.marl.learner import Learner, check_device, make_learner
 from lere.marl.plots import plot_learning_curve
 from lere.marl.presets import TRAIN_PRESETS, apply_preset
 from lere.marl.replay import ReplayBuffer
@@ -46,7 +45,7 @@ from lere.marl.rundir import (CHECKPOINT_FORMAT, RUN_FORMAT, checkpoint_state, c
                               load_run_config, mark_run, prepare_run_dir, read_run_json, restore_checkpoint,
                               save_checkpoint, stored_reward, tensorboard_writer, write_metrics)
 
-__all__ = ["TrainResult", "train", "load_run", "TRAIN_PRESETS", "apply_preset", "resolve_reward",
+__all__ = ["TrainResult", "train", "TRAIN_PRESETS", "apply_preset", "resolve_reward",
            "CHECKPOINT_FORMAT", "RUN_FORMAT"]
 
 
@@ -94,18 +93,6 @@ class TrainResult:
 # ----------------------------------------------------------------------------------------------
 # training
 # ----------------------------------------------------------------------------------------------
-def _check_device(device: str) -> torch.device:
-    try:
-        dev = torch.device(device)
-    except (RuntimeError, TypeError) as exc:
-        raise ValueError(f"device must be 'cpu' or 'cuda[:i]', got {device!r}") from exc
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise ValueError("device='cuda' was requested but no CUDA GPU is available; use device='cpu'")
-    if dev.type not in ("cpu", "cuda"):
-        raise ValueError(f"device must be 'cpu' or 'cuda[:i]', got {device!r}")
-    return dev
-
-
 def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", episodes: int | None = None, seed: int = 0,
           out: str | Path | None = None, resume: bool = False, force: bool = False, progress: bool = True,
           device: str = "cpu", eval_seeds: Sequence[int] | None = None,
@@ -128,7 +115,7 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
     if threads is not None and (not isinstance(threads, int) or threads < 1):
         raise ValueError(f"threads must be an integer >= 1 or None, got {threads!r}")
-    dev = _check_device(device)
+    dev = check_device(device)
     run_dir = None if out is None else Path(out)
     if resume and run_dir is None:
         raise ValueError("resume=True needs out= (the run directory to continue)")
@@ -340,25 +327,3 @@ def _run_group(vec: UavCellFreeVecEnv, reward: Any, agent: Learner, buffer: Repl
     steps_per_s = sum(r.slots for r in rollouts) / (time.perf_counter() - t0)
     return [_history_row(first + e, r.metrics, accs[e], steps_per_s, agent, first, losses)
             for e, r in enumerate(rollouts)]
-
-
-# ----------------------------------------------------------------------------------------------
-# loading
-# ----------------------------------------------------------------------------------------------
-def load_run(run_dir: str | Path, device: str = "cpu") -> tuple[LereConfig, Learner, dict[str, Any]]:
-    """The stored config, the trained learner (from ``checkpoint.pt``) and ``run.json`` of a run."""
-    run_dir = Path(run_dir)
-    meta = read_run_json(run_dir)
-    config = load_run_config(run_dir)
-    ckpt = load_checkpoint(run_dir / "checkpoint.pt")
-    dims = ckpt["agent"].get("dims", {})
-    sc = config.scenario
-    from lere.env.observation import observation_dim
-
-    expected = {"n_agents": sc.n_uavs, "obs_dim": observation_dim(sc), "action_dim": 3 + sc.n_ues}
-    if dims != expected:
-        raise ValueError(f"checkpoint in {str(run_dir)!r} was trained for {dims}, but its config.toml describes "
-                         f"{expected} (M={sc.n_uavs}, K={sc.n_ues})")
-    agent = make_learner(sc, config.maddpg, device=_check_device(device), seed=int(ckpt["agent"].get("seed", 0)))
-    agent.load_state_dict(ckpt["agent"])
-    return config, agent, {**meta, "episodes_trained": int(ckpt["episode"]), "env_steps": int(ckpt["env_steps"])}
