@@ -93,3 +93,14 @@ def test_mass_accepts_exactly_positive_finite(value):
     else:
         with pytest.raises(ConfigError, match="mass|hover"):
             FlightParams(mass=value)
+
+
+def test_argument_checks_refuse_bools_and_take_numpy_numbers():
+    import numpy as np
+
+    from lere.config import is_integer, is_real
+
+    assert is_integer(3) and is_integer(np.int64(3), 0) and is_integer(64, 1, 64)
+    assert not any([is_integer(True), is_integer(3.0), is_integer(-1, 0), is_integer(65, 1, 64), is_integer("3")])
+    assert is_real(0.5) and is_real(np.float32(1.0)) and is_real(2)
+    assert not any([is_real(False), is_real(float("nan")), is_real(float("inf")), is_real("1")])

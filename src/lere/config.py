@@ -22,12 +22,14 @@ from typing import Any
 
 import tomli_w
 
-from lere.config_base import ConfigError, _hints, _validate, param
+from lere.config_base import ConfigError, _hints, _validate, is_integer, is_real, param
 from lere.config_scenario import FLIGHT_PROFILES, FlightParams, RadioParams, ScenarioConfig, with_flight_profile
 from lere.io import atomic_write_text
 
 __all__ = [
     "ConfigError",
+    "is_integer",
+    "is_real",
     "FlightParams",
     "FLIGHT_PROFILES",
     "with_flight_profile",

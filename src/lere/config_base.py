@@ -1,4 +1,5 @@
-"""The field machinery of every config dataclass: ``param`` (a field with its doc and range) and validation.
+"""The field machinery of every config dataclass: ``param`` (a field with its doc and range) and validation, and
+the argument checks every other module uses (:func:`is_integer`, :func:`is_real`).
 
 Shared by :mod:`lere.config_scenario` and :mod:`lere.config`; users import from :mod:`lere.config`.
 """
@@ -12,7 +13,9 @@ import typing
 from dataclasses import field
 from typing import Any
 
-__all__ = ["ConfigError", "param"]
+import numpy as np
+
+__all__ = ["ConfigError", "param", "is_integer", "is_real"]
 
 
 class ConfigError(ValueError):
@@ -26,6 +29,19 @@ def param(default: Any, doc: str, lo: float | None = None, hi: float | None = No
     return field(default=default, metadata={
         "doc": doc, "lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open,
         "choices": choices, "length": length})
+
+
+def is_integer(value: Any, lo: int | None = None, hi: int | None = None) -> bool:
+    """Whether ``value`` is an integer (python or numpy) in [lo, hi] (None: unbounded); a bool is not one,
+    although Python counts it as an int, so ``True`` never passes for a seed or a count."""
+    return (isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+            and (lo is None or value >= lo) and (hi is None or value <= hi))
+
+
+def is_real(value: Any) -> bool:
+    """Whether ``value`` is a finite real number (python or numpy); a bool is not one."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) \
+        and math.isfinite(value)
 
 
 def _range_text(meta: dict) -> str:

@@ -27,7 +27,7 @@ from scipy.optimize import linear_sum_assignment
 
 from lere.env.actions import map_power, position_to_action, power_to_action
 from lere.env.uav_env import UavCellFreeEnv
-from lere.config import ScenarioConfig
+from lere.config import ScenarioConfig, is_integer
 from lere.radio import channel_statistics_batch, downlink_se
 
 __all__ = ["KMeansPPA", "ppa_power", "kmeans_targets", "ppa_mean_se"]
@@ -79,7 +79,7 @@ class KMeansPPA:
 
     def __init__(self, seed: int = 0, n_init: int = 10, n_altitudes: int = 7) -> None:
         for label, value, lo in (("seed", seed, 0), ("n_init", n_init, 1), ("n_altitudes", n_altitudes, 1)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < lo:
+            if not is_integer(value, lo):
                 raise ValueError(f"{label} must be an integer >= {lo}, got {value!r}")
         self.seed = int(seed)
         self.n_init = int(n_init)

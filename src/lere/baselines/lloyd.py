@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from lere.baselines.kmeans_ppa import ppa_power
+from lere.config import is_integer, is_real
 from lere.env.actions import position_to_action, power_to_action
 from lere.env.uav_env import UavCellFreeEnv
 
@@ -44,9 +45,9 @@ class LloydPPA:
 
     def __init__(self, seed: int = 0, altitude_fraction: float = 0.25) -> None:
         # ``seed`` keeps the factory signature uniform: the rule is deterministic.
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        if not is_integer(seed, 0):
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-        if not (isinstance(altitude_fraction, (int, float)) and 0.0 <= altitude_fraction <= 1.0):
+        if not (is_real(altitude_fraction) and 0.0 <= altitude_fraction <= 1.0):
             raise ValueError(f"altitude_fraction must lie in [0, 1], got {altitude_fraction!r}")
         self.altitude_fraction = float(altitude_fraction)
 

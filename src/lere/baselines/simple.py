@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lere.config import is_integer
 from lere.env.actions import power_to_action
 from lere.env.uav_env import UavCellFreeEnv
 
@@ -20,7 +21,7 @@ class RandomPolicy:
     name = "random"
 
     def __init__(self, seed: int = 0) -> None:
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        if not is_integer(seed, 0):
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
         self.seed = int(seed)
         self._rng = np.random.default_rng(self.seed)
@@ -40,7 +41,7 @@ class HoverPolicy:
 
     def __init__(self, seed: int = 0) -> None:
         # ``seed`` only keeps the factory signature uniform: the policy is deterministic.
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        if not is_integer(seed, 0):
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
 
     def reset(self, env: UavCellFreeEnv) -> None:

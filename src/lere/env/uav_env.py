@@ -41,7 +41,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from lere.config import ScenarioConfig
+from lere.config import ScenarioConfig, is_integer
 from lere.env.actions import check_actions, check_agent_action, map_position, map_power
 from lere.env.observation import boundary_distances, build_observations, observation_dim, ue_order
 from lere.env.reset_options import parse_reset_options
@@ -99,7 +99,7 @@ class UavCellFreeEnv(ParallelEnv):
             raise ValueError(f"motion must be one of {list(MOTIONS)}, got {motion!r}")
         if realizations is None:
             realizations = config.radio.realizations
-        if isinstance(realizations, bool) or not isinstance(realizations, (int, np.integer)) or realizations < 1:
+        if not is_integer(realizations, 1):
             raise ValueError(f"realizations must be an integer >= 1, got {realizations!r}")
         if reward is None:
             reward = get_reward("lere_opt")
@@ -231,7 +231,7 @@ class UavCellFreeEnv(ParallelEnv):
         """Reset up to the radio: the random streams, the UEs and the initial state; returns q0 (M,3)."""
         fixed = parse_reset_options(options, self.config)
         if seed is not None:
-            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            if not is_integer(seed, 0):
                 raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
             self._seed_seq = np.random.SeedSequence(int(seed))
         elif self._seed_seq is None:

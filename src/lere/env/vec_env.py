@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from lere.config import ScenarioConfig
+from lere.config import ScenarioConfig, is_integer
 from lere.env.uav_env import UavCellFreeEnv, step_info
 from lere.flight import QuadState, draw_disturbances, execute_fm, execute_im
 from lere.radio import channel_statistics_batch
@@ -43,7 +43,7 @@ class UavCellFreeVecEnv:
 
     def __init__(self, config: ScenarioConfig | None = None, motion: str = "fm", num_envs: int = 1,
                  reward: Any = None, realizations: int | None = None, keep_records: bool = False) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        if not is_integer(num_envs, 1):
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         first = UavCellFreeEnv(config, motion=motion, reward=reward, realizations=realizations,
                                keep_records=keep_records)

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from lere.config import FlightParams, config_to_dict
+from lere.config import FlightParams, config_to_dict, is_integer
 from lere.io import atomic_write, atomic_write_json, atomic_write_text
 
 __all__ = ["run_flight_error_study", "PRESETS", "StudyPreset", "modes_line"]
@@ -312,7 +312,7 @@ def run_flight_error_study(params: FlightParams, preset: str, out: Path, seed: i
         raise ValueError(f"params must be a FlightParams, got {type(params).__name__}")
     if preset not in PRESETS:
         raise ValueError(f"preset {preset!r} is not one of {sorted(PRESETS)}")
-    if isinstance(seed, bool) or not isinstance(seed, int):
+    if not is_integer(seed):
         raise ValueError(f"seed must be an integer, got {seed!r}")
     pr = PRESETS[preset]
     out = Path(out)

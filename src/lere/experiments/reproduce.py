@@ -18,7 +18,7 @@ from pathlib import Path
 
 import tomli_w
 
-from lere.config import LereConfig, config_to_dict, flat_config_dict
+from lere.config import LereConfig, config_to_dict, flat_config_dict, is_integer
 from lere.experiments import (ablation, antennas, convergence, cross_eval, efficiency, flight_study, imfm, oracle,
                               trajectories, transfer)
 from lere.experiments.claims import below_baselines_verdict, compute_claims, flight_trend_counts
@@ -180,7 +180,7 @@ def reproduce(preset: str | ReproducePreset = "quick", out: Path | str = "reprod
         budget = dataclasses.replace(budget, workers=workers)
     layouts = tuple(budget.layout_seeds if layout_seeds is None else layout_seeds)
     if not layouts or len(set(layouts)) != len(layouts) or any(
-            isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in layouts):
+            not is_integer(s, 0) for s in layouts):
         raise ValueError(f"layout_seeds must be distinct non-negative integers, got {list(layouts)}")
     selected = [k for k in EXPERIMENTS if k not in OPT_IN] if not only else list(only)
     unknown = [k for k in selected if k not in EXPERIMENTS]
@@ -193,8 +193,8 @@ def reproduce(preset: str | ReproducePreset = "quick", out: Path | str = "reprod
         openai_api_key(base.evolution)  # no key for the evolution runs: say so before hours of other experiments
     out = Path(out)
     # a budget of one's own is stamped whole: another budget under the same name is another reproduction
-    stamp = {"preset": _preset_dict(budget) if own_budget else preset, "seed": seed, "config": flat_config_dict(base), "ue_layout": ue_layout,
-             "layout_seeds": list(layouts) if ue_layout == "fixed" else []}
+    stamp = {"preset": _preset_dict(budget) if own_budget else preset, "seed": seed, "config": flat_config_dict(base),
+             "ue_layout": ue_layout, "layout_seeds": list(layouts) if ue_layout == "fixed" else []}
     stamp_path = out / "reproduce.json"
     if stamp_path.is_file() and not force:
         previous = json.loads(stamp_path.read_text(encoding="utf-8"))

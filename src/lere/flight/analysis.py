@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lere.config import FlightParams
+from lere.config import FlightParams, is_real
 from lere.flight import reference as ref
 
 __all__ = ["LoopModes", "closed_loop_modes", "StepResponse", "step_response"]
@@ -165,7 +165,7 @@ def step_response(params: FlightParams, distance: float = 1.0, duration: float =
     if not isinstance(params, FlightParams):
         raise ValueError(f"params must be a FlightParams, got {type(params).__name__}")
     for name, value in (("distance", distance), ("duration", duration), ("band", band)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
+        if not is_real(value) or value <= 0:
             raise ValueError(f"{name} must be a positive finite number, got {value!r}")
     p = dataclasses.replace(params, disturbance=False)
     q0 = np.array([[0.0, 0.0, _ALTITUDE]])

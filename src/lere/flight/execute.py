@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from lere.config import FlightParams
+from lere.config import FlightParams, is_integer, is_real
 from lere.flight import reference
 from lere.flight.kernels import fm_kernel, pack_params
 from lere.flight.state import FlightDivergenceError, QuadState, Trajectory, _as_batch
@@ -89,9 +89,9 @@ def _run(state: QuadState, q_tgt: object, params: FlightParams, n_steps: object,
     q_tgt = _check_common(state, q_tgt, params, bounds)
     n_steps = params.n_steps if n_steps is None else n_steps
     h = params.step_size if h is None else h
-    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
+    if not is_integer(n_steps, 1):
         raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
-    if isinstance(h, bool) or not isinstance(h, (int, float, np.floating)) or not (0.0 < float(h) <= 0.1):
+    if not is_real(h) or not 0.0 < float(h) <= 0.1:
         raise ValueError(f"h must be a step size in (0, 0.1] s, got {h!r}")
     if not isinstance(record, (bool, np.bool_)):
         raise ValueError(f"record must be a bool, got {record!r}")

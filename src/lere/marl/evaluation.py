@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from scipy import stats as sps
 
-from lere.config import ScenarioConfig
+from lere.config import ScenarioConfig, is_integer
 from lere.env import EpisodeRecord, Policy, UavCellFreeEnv, UavCellFreeVecEnv
 from lere.env.uav_env import MOTIONS
 from lere.marl.rollout import Transition, run_episodes_batched, run_policy_episode
@@ -122,12 +122,11 @@ def evaluate(policy: Policy, config: ScenarioConfig | None = None, motion: str =
         raise ValueError(f"config must be a ScenarioConfig, got {type(config).__name__}")
     if motion not in MOTIONS:
         raise ValueError(f"motion must be one of {list(MOTIONS)}, got {motion!r}")
-    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
+    if not is_integer(episodes, 1):
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+    if not is_integer(seed, 0):
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    if num_envs is not None and (isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer))
-                                 or num_envs < 1):
+    if num_envs is not None and not is_integer(num_envs, 1):
         raise ValueError(f"num_envs must be None or an integer >= 1, got {num_envs!r}")
     if not (callable(getattr(policy, "act", None)) and callable(getattr(policy, "reset", None))):
         raise ValueError(f"policy must implement reset(env) and act(obs, env), got {type(policy).__name__}")

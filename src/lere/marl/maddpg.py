@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from lere.config import MaddpgConfig, ScenarioConfig
+from lere.config import MaddpgConfig, ScenarioConfig, is_integer
 from lere.env.observation import observation_dim
 from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent, frozen_copy, soft_update_
 from lere.marl.noise import make_noise
@@ -70,7 +70,7 @@ class MADDPG:
         if not isinstance(config, MaddpgConfig):
             raise ValueError(f"config must be a MaddpgConfig, got {type(config).__name__}")
         for name, value in (("n_agents", n_agents), ("obs_dim", obs_dim), ("action_dim", action_dim)):
-            if not isinstance(value, (int, np.integer)) or value < 1:
+            if not is_integer(value, 1):
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
         self.n_agents, self.obs_dim, self.action_dim = int(n_agents), int(obs_dim), int(action_dim)
         self.config = config

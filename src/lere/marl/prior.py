@@ -42,7 +42,7 @@ import numpy as np
 import torch
 
 from lere.baselines.kmeans_ppa import ppa_mean_se
-from lere.config import ScenarioConfig
+from lere.config import ScenarioConfig, is_integer
 from lere.env.observation import GAIN_OFFSET_DB, GAIN_SCALE_DB, observation_layout
 
 __all__ = ["ObservationPrior", "PRIOR_KINDS", "kmeans_centres"]
@@ -74,7 +74,7 @@ class ObservationPrior:
                  altitudes: int = 1) -> None:
         if not 0.0 <= altitude_fraction <= 1.0:
             raise ValueError(f"altitude_fraction must lie in [0, 1], got {altitude_fraction!r}")
-        if isinstance(altitudes, bool) or not isinstance(altitudes, (int, np.integer)) or not 1 <= altitudes <= 64:
+        if not is_integer(altitudes, 1, 64):
             raise ValueError(f"altitudes must be an integer in [1, 64], got {altitudes!r}")
         if kind not in PRIOR_KINDS:
             raise ValueError(f"kind must be one of {PRIOR_KINDS}, got {kind!r}")

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from lere.config import is_integer
+
 __all__ = ["ReplayBuffer", "Batch"]
 
 
@@ -40,7 +42,7 @@ class ReplayBuffer:
                  rng: np.random.Generator) -> None:
         for name, value in (("capacity", capacity), ("n_agents", n_agents), ("obs_dim", obs_dim),
                             ("action_dim", action_dim)):
-            if not isinstance(value, (int, np.integer)) or value < 1:
+            if not is_integer(value, 1):
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
         if not isinstance(rng, np.random.Generator):
             raise ValueError(f"rng must be a numpy Generator, got {type(rng).__name__}")

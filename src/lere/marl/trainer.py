@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from lere.config import LereConfig, save_config
+from lere.config import LereConfig, is_integer, save_config
 from lere.env import UavCellFreeEnv, UavCellFreeVecEnv
 from lere.env.uav_env import MOTIONS
 from lere.interrupts import caused_by_ctrl_c
@@ -108,12 +108,11 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
     """
     if motion not in MOTIONS:
         raise ValueError(f"motion must be one of {list(MOTIONS)}, got {motion!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+    if not is_integer(seed, 0):
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    if episodes is not None and (isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer))
-                                 or episodes < 1):
+    if episodes is not None and not is_integer(episodes, 1):
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
-    if threads is not None and (not isinstance(threads, int) or threads < 1):
+    if threads is not None and not is_integer(threads, 1):
         raise ValueError(f"threads must be an integer >= 1 or None, got {threads!r}")
     dev = check_device(device)
     run_dir = None if out is None else Path(out)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lere.config import RadioParams
+from lere.config import RadioParams, is_integer
 from lere.radio.correlation import local_scattering, steering_vector
 from lere.radio.estimation import los_mean
 from lere.radio.kernels import KERNEL_PRECODERS, accumulate_moments, estimation_terms, finish_moments
@@ -136,7 +136,7 @@ def _check_inputs(uav: np.ndarray, ue: np.ndarray, params: RadioParams, realizat
     """Validate everything but positions' shapes; return ue positions with their height filled in."""
     if not isinstance(params, RadioParams):
         raise ValueError(f"params must be a lere.config.RadioParams, got {type(params).__name__}")
-    if isinstance(realizations, bool) or not isinstance(realizations, (int, np.integer)) or realizations < 1:
+    if not is_integer(realizations, 1):
         raise ValueError(f"realizations must be an integer >= 1, got {realizations!r}")
     if isinstance(rng, (list, tuple)):
         if len(rng) != uav.shape[0] or not all(isinstance(g, np.random.Generator) for g in rng):

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from lere.config import RadioParams, ScenarioConfig
+from lere.config import RadioParams, ScenarioConfig, is_integer
 from lere.record import StepRecord
 
 __all__ = ["synthetic_records"]
@@ -33,7 +33,7 @@ def synthetic_records(n: int, n_uavs: int = 4, n_ues: int = 10, seed: int = 0) -
     Uses the default :class:`~lere.config.ScenarioConfig` (region, d_min, radio constants; tau_p capped at K).
     """
     for name, value, lo in (("n", n, 1), ("n_uavs", n_uavs, 2), ("n_ues", n_ues, 1)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < lo:
+        if not is_integer(value, lo):
             raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
     # tau_p <= K: fewer pilots for tiny UE counts
     cfg = ScenarioConfig(n_uavs=n_uavs, n_ues=n_ues, radio=RadioParams(n_pilots=min(RadioParams().n_pilots, n_ues)))
