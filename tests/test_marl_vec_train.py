@@ -95,7 +95,7 @@ def test_bad_num_envs_and_relabelled_groups():
     cfg = smoke_config(num_envs=2)
     job = TrainJob(name="g", trainer=GROUP_TRAINER, reward_code=NAMED_REWARDS["lere_opt"], config=cfg, seed=0,
                    episodes=1, eval_episodes=1, eval_seed=0, out="unused", motion="im",
-                   members=(("a", NAMED_REWARDS["lere_opt"], "unused"),))
+                   members=(("a", NAMED_REWARDS["lere_opt"], "unused"), ("b", NAMED_REWARDS["human"], "unused")))
     with pytest.raises(ValueError, match="num_envs = 2"):
         train_group(job)
 

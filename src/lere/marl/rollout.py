@@ -1,6 +1,6 @@
 """The one episode loop and the seeding every trainer shares.
 
-Training (:mod:`lere.marl.trainer`), relabelled group training (:mod:`lere.evolution.relabel`),
+Training (:mod:`lere.marl.trainer`, relabelled or not),
 evaluation (:mod:`lere.marl.evaluation`), the RLAC bank and the oracle all step the env through
 :func:`run_episode`, so the order of act, step and bookkeeping, and with it every random draw, is
 the same everywhere. The rollout, not the env, applies the reward: the env's ``step_record`` is physics

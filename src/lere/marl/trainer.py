@@ -40,6 +40,7 @@ from lere.marl.presets import TRAIN_PRESETS, apply_preset
 from lere.marl.replay import ReplayBuffer
 from lere.marl.rollout import (Transition, buffer_rng, episode_seed, periodic_test_seeds, run_episode,
                                run_episodes_batched, seed_everything)
+from lere.rewards import score_step
 from lere.rewards.terms import EpisodeTermStats
 from lere.marl.rundir import (CHECKPOINT_FORMAT, RUN_FORMAT, checkpoint_state, config_diff, load_checkpoint,
                               load_run_config, mark_run, prepare_run_dir, read_run_json, restore_checkpoint,
@@ -88,6 +89,21 @@ class TrainResult:
     """the last periodic evaluation, with its episode records (micro feedback)"""
     stopped_early: bool = False
     metadata: dict[str, Any] = field(default_factory=dict)
+    relabelled: list[TrainResult] = field(default_factory=list)
+    """the learners of ``train(relabel=...)``'s rewards, in their order (each its history and evaluations)"""
+
+
+@dataclass
+class _Member:
+    """One learner of a run with its reward, buffer and records; relabelled training has several."""
+
+    reward: Any
+    name: str
+    agent: Learner
+    buffer: ReplayBuffer
+    history: list[dict[str, Any]] = field(default_factory=list)
+    evaluations: list[dict[str, Any]] = field(default_factory=list)
+    final_eval: EvalResult | None = None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -96,7 +112,8 @@ class TrainResult:
 def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", episodes: int | None = None, seed: int = 0,
           out: str | Path | None = None, resume: bool = False, force: bool = False, progress: bool = True,
           device: str = "cpu", eval_seeds: Sequence[int] | None = None,
-          callback: Callable[[dict[str, Any]], Any] | None = None, threads: int | None = 1) -> TrainResult:
+          callback: Callable[[dict[str, Any]], Any] | None = None, threads: int | None = 1,
+          relabel: Sequence[Any] = ()) -> TrainResult:
     """Train MADDPG on ``UavCellFreeEnv(config.scenario, motion)`` with ``reward`` (applied by the rollout).
 
     ``reward``: a name, reward code text or a reward object (None on resume: the run's own). ``episodes`` defaults to
@@ -105,6 +122,13 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
     stored one, as must ``motion``, ``seed`` and the reward code). ``eval_seeds`` overrides the
     periodic-evaluation test seeds. ``callback(row)`` is called after every episode; a truthy return
     stops training (after a checkpoint). ``threads`` sets ``torch.set_num_threads`` (None: leave it).
+
+    ``relabel``: further rewards, each training a learner of its own on the same transitions relabelled under it
+    (MADDPG is off-policy and a reward is a pure function of the step record). Episode e is collected by learner
+    e mod K (``reward``'s first) with its exploration; every learner makes the updates independent training would
+    on its own buffer, so the K learners see as many transitions as K runs while the env is stepped K times less,
+    each learner's data only 1/K on-policy. Their results are ``TrainResult.relabelled``; their history rows name
+    the ``collector``. Relabelled runs stay in memory (``out=None``) and step one env (``num_envs = 1``).
     """
     if motion not in MOTIONS:
         raise ValueError(f"motion must be one of {list(MOTIONS)}, got {motion!r}")
@@ -147,25 +171,34 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
         if (run_dir / "reward.py").read_text(encoding="utf-8") != source:
             raise ValueError(f"the reward code differs from the run's reward.py in {str(run_dir)!r}")
     mc = config.maddpg
+    relabel = [resolve_reward(r) for r in relabel]
+    if relabel and mc.num_envs != 1:
+        raise ValueError(f"MaddpgConfig.num_envs = {mc.num_envs}: relabelled training steps one env whose episodes "
+                         "rotate over the learners; set num_envs = 1 or EvolutionConfig.relabel = false")
+    if relabel and run_dir is not None:
+        raise ValueError("relabel: relabelled training keeps its learners in memory; pass out=None")
     total_episodes = int(episodes if episodes is not None else (meta["episodes"] if resume else mc.episodes))
 
     # ---- seeding: python, numpy (one Generator per object, from SeedSequence), torch -----------------
     seed_everything(seed, threads)
 
     env = UavCellFreeEnv(config.scenario, motion=motion)
-    agent = make_learner(config.scenario, mc, device=dev, seed=int(seed))
-    buffer = ReplayBuffer(mc.buffer_size, env.n_agents, env.obs_dim, env.action_dim,
-                          rng=buffer_rng(seed))
+    rewards = [reward_obj, *relabel]
+    agents = [make_learner(config.scenario, mc, device=dev, seed=int(seed)) for _ in rewards]
+    buffers = [ReplayBuffer(mc.buffer_size, env.n_agents, env.obs_dim, env.action_dim, rng=buffer_rng(seed))
+               for _ in rewards]
+    members = [_Member(r, str(getattr(r, "name", type(r).__name__)), a, b) for r, a, b in zip(rewards, agents, buffers)]
+    agent, buffer = agents[0], buffers[0]
     test_seeds = periodic_test_seeds(mc, eval_seeds)
     if not test_seeds or any(s < 0 for s in test_seeds):
         raise ValueError(f"eval_seeds must be a non-empty sequence of non-negative integers, got {eval_seeds!r}")
 
-    history: list[dict[str, Any]] = []
-    evaluations: list[dict[str, Any]] = []
+    history, evaluations = members[0].history, members[0].evaluations
     start_episode, env_steps = 0, 0
     if ckpt is not None:
         restore_checkpoint(ckpt, agent, buffer)
-        history, evaluations = list(ckpt["history"]), list(ckpt["evaluations"])
+        history += ckpt["history"]
+        evaluations += ckpt["evaluations"]
         start_episode, env_steps = int(ckpt["episode"]), int(ckpt["env_steps"])
 
     run_meta = {"format": RUN_FORMAT, "motion": motion, "seed": int(seed), "episodes": total_episodes,
@@ -186,7 +219,6 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
     bar = tqdm(total=total_episodes, initial=start_episode, disable=not progress, unit="ep",
                desc=f"train {reward_name} ({motion})", dynamic_ncols=True)
     t_start = time.perf_counter()
-    final_eval: EvalResult | None = None
     stopped = False
     vecs: dict[int, UavCellFreeVecEnv] = {}
     try:
@@ -195,22 +227,24 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
             # groups of num_envs episodes, aligned to multiples of num_envs so a resumed run regroups alike
             end = min(total_episodes, (episode // mc.num_envs + 1) * mc.num_envs)
             if mc.num_envs == 1:
-                rows = [_run_episode(env, reward_obj, agent, buffer, episode, seed, env_steps)]
+                per_member = [[row] for row in _run_episode(env, members, episode, seed, env_steps)]
             else:
                 if end - episode not in vecs:
                     vecs[end - episode] = UavCellFreeVecEnv(config.scenario, motion=motion, num_envs=end - episode)
-                rows = _run_group(vecs[end - episode], reward_obj, agent, buffer, episode, seed, env_steps)
+                per_member = [_run_group(vecs[end - episode], members[0], episode, seed, env_steps)]
             env_steps += (end - episode) * config.scenario.episode_length
-            agent.episode = end
-            history += rows
             done_all = end == total_episodes
-            if _crosses(episode, end, mc.eval_every) or done_all:
-                result = evaluate(agent.policy(), config.scenario, motion=motion, seeds=test_seeds,
-                                  realizations=config.scenario.radio.realizations, reward=reward_obj,
-                                  keep_records=done_all)
-                evaluations.append({"episode": end, **eval_row(result)})
-                if done_all:
-                    final_eval = result
+            for member, member_rows in zip(members, per_member):
+                member.agent.episode = end
+                member.history += member_rows
+                if _crosses(episode, end, mc.eval_every) or done_all:
+                    result = evaluate(member.agent.policy(), config.scenario, motion=motion, seeds=test_seeds,
+                                      realizations=config.scenario.radio.realizations, reward=member.reward,
+                                      keep_records=done_all)
+                    member.evaluations.append({"episode": end, **eval_row(result)})
+                    if done_all:
+                        member.final_eval = result
+            rows = per_member[0]
             if tb is not None:
                 for row in rows:
                     for key, value in row.items():
@@ -257,12 +291,16 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
         status = "stopped" if stopped else "complete"
         atomic_write_json(run_dir / "run.json", {**run_meta, "status": status, "episodes_done": len(history),
                                                  "env_steps": env_steps})
+        final_eval = members[0].final_eval
         if final_eval is not None and final_eval.records is not None:
             for rec, s in zip(final_eval.records, final_eval.seeds):
                 rec.save(run_dir / "final_eval" / f"seed_{s}.npz")
-    return TrainResult(agent=agent, history=history, evaluations=evaluations, run_dir=run_dir, config=config,
-                       motion=motion, reward_name=reward_name, seed=int(seed), env_steps=env_steps,
-                       wall_time=wall, final_eval=final_eval, stopped_early=stopped, metadata=run_meta)
+    results = [TrainResult(agent=m.agent, history=m.history, evaluations=m.evaluations, run_dir=run_dir,
+                           config=config, motion=motion, reward_name=m.name, seed=int(seed), env_steps=env_steps,
+                           wall_time=wall, final_eval=m.final_eval, stopped_early=stopped, metadata=run_meta)
+               for m in members]
+    results[0].relabelled = results[1:]
+    return results[0]
 
 
 def _crosses(start: int, end: int, every: int) -> bool:
@@ -270,17 +308,24 @@ def _crosses(start: int, end: int, every: int) -> bool:
     return end // every > start // every
 
 
-def _store_and_update(agent: Learner, buffer: ReplayBuffer, tr: Transition, steps_done: int,
-                      acc: EpisodeTermStats, losses: dict[str, list[float]]) -> None:
-    """Store one transition, accumulate its reward terms, and run the update round due after the run's
-    ``steps_done``-th transition."""
-    mc = agent.config
-    buffer.add(tr.obs, tr.actions, tr.rewards, tr.next_obs)
-    acc.add(tr.rewards, tr.info["reward_terms"], tr.info["record"])
-    if agent.update_due(steps_done, len(buffer)):
-        for _ in range(mc.updates_per_round):
-            for key, value in agent.update(buffer.sample(mc.batch_size)).items():
-                losses.setdefault(key, []).append(value)
+def _store_and_update(members: list[_Member], behaviour: Learner, tr: Transition, steps_done: int,
+                      accs: list[EpisodeTermStats], losses: list[dict[str, list[float]]]) -> None:
+    """Store one transition in every member's buffer under its reward, accumulate its reward terms, and run the
+    update round due after the run's ``steps_done``-th transition (``behaviour``, the collecting learner, says
+    when; every member updates on its own buffer)."""
+    record = tr.info["record"]
+    for k, (member, acc) in enumerate(zip(members, accs)):
+        # relabelling: member k's reward of the same transition (a pure function of the record); the rollout
+        # scored it under the first member's already
+        rewards, terms = (tr.rewards, tr.info["reward_terms"]) if k == 0 else score_step(member.reward, record)
+        member.buffer.add(tr.obs, tr.actions, rewards, tr.next_obs)
+        acc.add(rewards, terms, record)
+    if behaviour.update_due(steps_done, len(members[0].buffer)):
+        for member, member_losses in zip(members, losses):
+            mc = member.agent.config
+            for _ in range(mc.updates_per_round):
+                for key, value in member.agent.update(member.buffer.sample(mc.batch_size)).items():
+                    member_losses.setdefault(key, []).append(value)
 
 
 def _history_row(episode: int, metrics: dict[str, float], acc: EpisodeTermStats, steps_per_s: float,
@@ -293,23 +338,31 @@ def _history_row(episode: int, metrics: dict[str, float], acc: EpisodeTermStats,
     return row
 
 
-def _run_episode(env: UavCellFreeEnv, reward: Any, agent: Learner, buffer: ReplayBuffer, episode: int, seed: int,
-                 env_steps: int) -> dict[str, Any]:
-    """One exploration episode with its updates; returns the episode's history row."""
+def _run_episode(env: UavCellFreeEnv, members: list[_Member], episode: int, seed: int,
+                 env_steps: int) -> list[dict[str, Any]]:
+    """One exploration episode, collected by member ``episode`` mod K, with the updates due; returns each member's
+    history row (its reward's terms and its losses; with several members, the collector's name)."""
     t0 = time.perf_counter()
-    acc = EpisodeTermStats(env.n_agents)
-    losses: dict[str, list[float]] = {}
+    collector = members[episode % len(members)]
+    behaviour = collector.agent
+    accs = [EpisodeTermStats(env.n_agents) for _ in members]
+    losses: list[dict[str, list[float]]] = [{} for _ in members]
     # env.t is the slot about to run, so env_steps + env.t counts the run's steps before this one
-    rollout = run_episode(env, lambda obs: agent.behaviour_action(obs, env_steps + env.t),
+    rollout = run_episode(env, lambda obs: behaviour.behaviour_action(obs, env_steps + env.t),
                           episode_seed(seed, episode),
-                          on_step=lambda tr: _store_and_update(agent, buffer, tr, env_steps + tr.t + 1, acc, losses),
-                          reward=reward)
-    return _history_row(episode, rollout.metrics, acc, rollout.slots / (time.perf_counter() - t0), agent, episode,
-                        losses)
+                          on_step=lambda tr: _store_and_update(members, behaviour, tr, env_steps + tr.t + 1, accs,
+                                                               losses),
+                          reward=members[0].reward)
+    steps_per_s = rollout.slots / (time.perf_counter() - t0)
+    rows = [_history_row(episode, rollout.metrics, acc, steps_per_s, m.agent, episode, member_losses)
+            for m, acc, member_losses in zip(members, accs, losses)]
+    if len(members) > 1:
+        for row in rows:
+            row["collector"] = collector.name
+    return rows
 
 
-def _run_group(vec: UavCellFreeVecEnv, reward: Any, agent: Learner, buffer: ReplayBuffer, first: int, seed: int,
-               env_steps: int) -> list[dict[str, Any]]:
+def _run_group(vec: UavCellFreeVecEnv, member: _Member, first: int, seed: int, env_steps: int) -> list[dict[str, Any]]:
     """Episodes first .. first+E-1 stepped together, each on its own episode seed, with the updates due;
     one history row each (the group's mean losses and throughput). Slot t's transitions are the run's
     steps env_steps + t*E + 1 .. env_steps + (t+1)*E, in sub-environment order."""
@@ -317,12 +370,13 @@ def _run_group(vec: UavCellFreeVecEnv, reward: Any, agent: Learner, buffer: Repl
     t0 = time.perf_counter()
     accs = [EpisodeTermStats(vec.n_agents) for _ in range(e_count)]
     losses: dict[str, list[float]] = {}
+    agent = member.agent
     rollouts = run_episodes_batched(
         vec, lambda obs: agent.behaviour_action(obs, env_steps + vec.t * e_count),
         [episode_seed(seed, first + e) for e in range(e_count)],
-        on_step=lambda e, tr: _store_and_update(agent, buffer, tr, env_steps + tr.t * e_count + e + 1, accs[e],
-                                                losses),
-        reward=reward)
+        on_step=lambda e, tr: _store_and_update([member], agent, tr, env_steps + tr.t * e_count + e + 1, [accs[e]],
+                                                [losses]),
+        reward=member.reward)
     steps_per_s = sum(r.slots for r in rollouts) / (time.perf_counter() - t0)
     return [_history_row(first + e, r.metrics, accs[e], steps_per_s, agent, first, losses)
             for e, r in enumerate(rollouts)]
