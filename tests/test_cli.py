@@ -339,7 +339,7 @@ def test_missing_tensorboard_is_said_when_someone_watches(tmp_path, caplog):
 
     if importlib.util.find_spec("tensorboard") is not None:
         pytest.skip("tensorboard is installed here")
-    config, _ = apply_preset(LereConfig(), "smoke")
+    config = apply_preset(LereConfig(), "smoke")
     with caplog.at_level(logging.INFO, logger="lere.marl"):
         train(config, "lere_opt", episodes=1, out=tmp_path / "quiet", progress=False)
         assert [r.levelno for r in caplog.records if "tensorboard is not installed" in r.message] == [logging.INFO]

@@ -42,7 +42,7 @@ def test_the_chain_is_read_through_cause_and_context():
 
 
 def smoke_config():
-    cfg, _ = apply_preset(LereConfig(), "smoke")
+    cfg = apply_preset(LereConfig(), "smoke")
     return dataclasses.replace(cfg, maddpg=dataclasses.replace(cfg.maddpg, checkpoint_every=1))
 
 

@@ -15,7 +15,7 @@ from lere.marl import LEARNERS, apply_preset, load_run, make_learner, train
 
 
 def _config(learner: str) -> LereConfig:
-    cfg, _ = apply_preset(LereConfig(), "smoke")
+    cfg = apply_preset(LereConfig(), "smoke")
     return dataclasses.replace(cfg, maddpg=dataclasses.replace(cfg.maddpg, learner=learner))
 
 

@@ -248,10 +248,10 @@ def test_learner_factory_and_configs():
     paper = MaddpgConfig.paper_maddpg()
     assert (paper.learner, paper.gamma, paper.tau, paper.batch_size, paper.buffer_size, paper.update_every) == \
         ("paper", 0.99, 0.001, 128, 50_000, 1)
-    cfg, _ = apply_preset(LereConfig(), "paper")
+    cfg = apply_preset(LereConfig(), "paper")
     scheduled = {"warmup_steps", "noise_decay_episodes"}                 # the preset's own budget
     assert all(getattr(cfg.maddpg, k) == v for k, v in PAPER_MADDPG.items() if k not in scheduled)
-    assert apply_preset(LereConfig(), "quick")[0].maddpg.learner == "shared"
+    assert apply_preset(LereConfig(), "quick").maddpg.learner == "shared"
     with pytest.raises(ConfigError, match="prior_altitude"):
         SharedConfig(prior_altitude=1.5)
     with pytest.raises(ConfigError, match="noise"):

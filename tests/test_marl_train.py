@@ -11,13 +11,13 @@ import torch
 
 from lere.baselines import make_policy
 from lere.cli import main
-from lere.config import LereConfig, config_to_dict, load_config
+from lere.config import LereConfig, load_config
 from lere.marl import TRAIN_PRESETS, apply_preset, evaluate, load_run, train
 from lere.rewards import NAMED_REWARDS, get_reward
 
 
 def smoke_config(**maddpg):
-    cfg, _ = apply_preset(LereConfig(), "smoke")
+    cfg = apply_preset(LereConfig(), "smoke")
     # evaluate every episode on one test seed with few draws: cheap, but the periodic branch runs.
     mc = dataclasses.replace(cfg.maddpg, **{"eval_every": 2, "checkpoint_every": 2, **maddpg})
     return dataclasses.replace(cfg, maddpg=mc)
@@ -233,14 +233,13 @@ def test_evaluate_uses_the_same_test_set_for_every_policy_and_motion():
         evaluate(object(), cfg, episodes=1)
 
 
-def test_presets_are_valid_and_ordered():
-    budgets = []
-    for name in ("smoke", "quick", "paper"):
-        cfg, episodes = apply_preset(LereConfig(), name)
-        budgets.append(episodes)
-        assert config_to_dict(cfg)  # validated on construction
-    assert budgets == sorted(budgets) and set(TRAIN_PRESETS) == {"smoke", "quick", "paper"}
-    paper, _ = apply_preset(LereConfig(), "paper")
+def test_presets_are_valid_and_hold_every_name():
+    from lere.presets import PRESET_NAMES
+
+    assert tuple(TRAIN_PRESETS) == PRESET_NAMES
+    episodes = {name: apply_preset(LereConfig(), name).maddpg.episodes for name in PRESET_NAMES}  # validated
+    assert episodes["smoke"] < episodes["quick"] < episodes["paper"] and episodes["standard"] == 300
+    paper = apply_preset(LereConfig(), "paper")
     assert paper.maddpg.hidden == (256, 256) and paper.scenario.episode_length == 100
     with pytest.raises(ValueError, match="unknown preset"):
         apply_preset(LereConfig(), "huge")

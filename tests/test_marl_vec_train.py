@@ -18,7 +18,7 @@ from lere.rewards import NAMED_REWARDS
 
 
 def smoke_config(**maddpg):
-    cfg, _ = apply_preset(LereConfig(), "smoke")
+    cfg = apply_preset(LereConfig(), "smoke")
     mc = dataclasses.replace(cfg.maddpg, **{"eval_every": 2, "checkpoint_every": 2, **maddpg})
     return dataclasses.replace(cfg, maddpg=mc)
 

@@ -1,10 +1,12 @@
-"""The one preset mechanism: a preset is a named entry of a table, looked up with :func:`get_preset`; a config
-preset is a nested dict of ``LereConfig`` overrides (``{"scenario": {...}, "maddpg": {...}, "evolution": {...}}``)
-applied with :func:`apply_overrides`.
+"""The one preset mechanism: a preset is a named entry of a table, looked up with :func:`get_preset`; every
+command's table holds the same names, :data:`PRESET_NAMES`. A config preset is a nested dict of ``LereConfig``
+overrides (``{"scenario": {...}, "maddpg": {...}, "evolution": {...}}``, no other keys: a training run's episode
+count is ``maddpg.episodes``) applied with :func:`apply_overrides`.
 
 ``lere train`` (``lere.marl.TRAIN_PRESETS``) and ``lere evolve`` (``lere.evolution.presets.EVOLVE_PRESETS``) are
-config presets; ``lere reproduce`` (``lere.experiments.presets.PRESETS``) looks up budget records, whose config
-part :class:`lere.experiments.core.ReproContext` derives from them.
+config presets; ``lere flight-errors`` (``lere.experiments.flight_errors.PRESETS``) and ``lere reproduce``
+(``lere.experiments.presets.PRESETS``) look up budget records, from which the reproduction derives its configs
+(:class:`lere.experiments.core.ReproContext`).
 """
 
 from __future__ import annotations
@@ -14,7 +16,10 @@ from typing import Any, TypeVar
 
 from lere.config import LereConfig, config_from_dict, config_to_dict
 
-__all__ = ["get_preset", "merge_overrides", "apply_overrides"]
+__all__ = ["PRESET_NAMES", "get_preset", "merge_overrides", "apply_overrides"]
+
+PRESET_NAMES = ("smoke", "quick", "standard", "paper")
+"""the presets of every command (the README's), smallest first; the commands' parsers offer these"""
 
 T = TypeVar("T")
 

@@ -29,6 +29,7 @@ from pathlib import Path
 from lere.cli import (EXIT_INTERRUPTED, add_common_arguments, add_designer_arguments, add_layout_arguments,
                       check_device, configured, designer_changes, seed_of)
 from lere.config import FLIGHT_PROFILES
+from lere.presets import PRESET_NAMES
 
 _OVERRIDES = ("method", "designer", "base_url", "model", "preset", "backend", "address", "workers", "iterations",
               "candidates", "train_episodes", "motion", "relabel", "no_macro", "no_micro", "no_logic", "no_context",
@@ -48,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--method", choices=("lere", "eureka"), default=None,
                         help=f"reward-design method (default: evolution.method, {d.method})")
     add_designer_arguments(parser)
-    parser.add_argument("--preset", choices=("smoke", "quick", "paper"), default=None,
+    parser.add_argument("--preset", choices=PRESET_NAMES, default=None,
                         help="budget preset applied on top of --config (default: none)")
     parser.add_argument("--resume", metavar="RUN", default=None, help="continue the evolution run in RUN")
     parser.add_argument("--backend", choices=("local", "ray"), default=None,

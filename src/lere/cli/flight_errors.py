@@ -17,11 +17,12 @@ import argparse
 
 from lere.cli import add_common_arguments, check_free_out, seed_of
 from lere.config import FLIGHT_PROFILES
+from lere.presets import PRESET_NAMES
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser, out_help="output directory (default flight-errors-PRESET)")
-    parser.add_argument("--preset", default="quick", choices=("smoke", "quick", "paper"),
+    parser.add_argument("--preset", default="quick", choices=PRESET_NAMES,
                         help="study size: smoke (seconds, CI), quick (< 1 min, the default), paper (many "
                              "directions per point)")
     parser.add_argument("--force", action="store_true", help="write over the files of an earlier study in --out")

@@ -28,6 +28,7 @@ from pathlib import Path
 from lere.cli import (EXIT_INTERRUPTED, add_common_arguments, add_layout_arguments, check_device, configured,
                       seed_of)
 from lere.config import FLIGHT_PROFILES
+from lere.presets import PRESET_NAMES
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--motion", choices=("fm", "im"), default=None, help="execution model (default fm)")
     parser.add_argument("--episodes", type=int, default=None,
                         help="training episodes (default: the preset's, else maddpg.episodes)")
-    parser.add_argument("--preset", choices=("smoke", "quick", "paper"), default=None,
+    parser.add_argument("--preset", choices=PRESET_NAMES, default=None,
                         help="budget preset applied on top of --config")
     parser.add_argument("--resume", metavar="RUN", default=None,
                         help="continue the run in RUN from its last checkpoint (uses its stored config)")
@@ -134,10 +135,9 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError("--out DIR is required (the run directory to write)")
         _check_out(Path(args.out), args.force)
         config = configured(args)
-        episodes = args.episodes
+        episodes = args.episodes  # None: the config's maddpg.episodes (a preset's)
         if args.preset is not None:
-            config, preset_episodes = apply_preset(config, args.preset)
-            episodes = preset_episodes if episodes is None else episodes
+            config = apply_preset(config, args.preset)
         if args.num_envs is not None:
             if args.num_envs < 1:
                 raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")

@@ -1,4 +1,5 @@
-"""Budgets of ``lere evolve --preset``: smoke (minutes on 2 cores), quick (a laptop) and paper.
+"""Budgets of ``lere evolve --preset``: smoke (minutes on 2 cores), quick (a laptop), standard (the standard
+reproduction's evolution runs) and paper.
 
 A preset overrides the scenario's episode length and Monte Carlo realizations, the MADDPG schedule
 and the evolution budget; physics and radio constants stay at their defaults. ``paper`` is the
@@ -30,6 +31,15 @@ EVOLVE_PRESETS: dict[str, dict[str, Any]] = {
                    "checkpoint_every": 5},
         "evolution": {"iterations": 3, "candidates": 3, "eureka_iterations": 2, "eureka_candidates": 4,
                       "train_episodes": 30, "eval_episodes": 3, "rlac_episodes_per_policy": 2},
+    },
+    # what `lere reproduce --preset standard` evolves with (lere.experiments.presets: 2 rounds x 2 candidates, 100
+    # training episodes of 40 slots each, the cheaper learner, 20 test episodes); a test holds the two equal.
+    "standard": {
+        "scenario": {"episode_length": 40, "radio": {"realizations": 100, "eval_realizations": 500}},
+        "maddpg": {"hidden": [128, 128], "update_every": 8, "warmup_steps": 800, "noise_decay_episodes": 100,
+                   "eval_every": 10, "eval_episodes": 5, "checkpoint_every": 10},
+        "evolution": {"iterations": 2, "candidates": 2, "eureka_iterations": 2, "eureka_candidates": 2,
+                      "train_episodes": 100, "eval_episodes": 20},
     },
     "paper": {
         "maddpg": {**PAPER_MADDPG, "warmup_steps": 2_000, "noise_decay_episodes": 1_000, "eval_every": 50,

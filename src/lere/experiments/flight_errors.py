@@ -37,6 +37,7 @@ import numpy as np
 
 from lere.config import FlightParams, config_to_dict, is_integer
 from lere.io import atomic_write, atomic_write_json, atomic_write_text
+from lere.presets import get_preset
 
 __all__ = ["run_flight_error_study", "PRESETS", "StudyPreset", "modes_line"]
 
@@ -58,11 +59,14 @@ class StudyPreset:
 
 _DZ = (-30.0, -20.0, -15.0, -10.0, -5.0, 0.0, 5.0, 10.0, 15.0, 20.0, 30.0)
 _DZ_PAPER_RANGE = 15.0     # |dz| of the paper's Fig. 4a; the summary's trends_dz15 use only these rows
+_QUICK = StudyPreset(directions=48, dxy=tuple(np.arange(0.0, 50.1, 5.0)), dz=_DZ, speeds=tuple(np.arange(0.0, 10.1, 1.0)),
+                     theta_v_deg=tuple(np.arange(0.0, 180.1, 15.0)))
 PRESETS: dict[str, StudyPreset] = {
     "smoke": StudyPreset(directions=3, dxy=(0.0, 10.0, 30.0, 50.0), dz=(-10.0, 0.0, 10.0),
                          speeds=(0.0, 5.0, 10.0), theta_v_deg=(0.0, 90.0, 180.0)),
-    "quick": StudyPreset(directions=48, dxy=tuple(np.arange(0.0, 50.1, 5.0)), dz=_DZ,
-                         speeds=tuple(np.arange(0.0, 10.1, 1.0)), theta_v_deg=tuple(np.arange(0.0, 180.1, 15.0))),
+    "quick": _QUICK,
+    # the standard reproduction runs the quick grids (ReproducePreset.flight_preset)
+    "standard": _QUICK,
     "paper": StudyPreset(directions=400, dxy=tuple(np.arange(0.0, 50.1, 2.5)), dz=_DZ,
                          speeds=tuple(np.arange(0.0, 10.1, 0.5)), theta_v_deg=tuple(np.arange(0.0, 180.1, 7.5))),
 }
@@ -302,7 +306,7 @@ def modes_line(m: dict[str, Any]) -> str:
 
 def run_flight_error_study(params: FlightParams, preset: str, out: Path, seed: int = 0,
                            progress: bool = True) -> dict[str, Any]:
-    """Run the Section IV study with ``preset`` ("smoke", "quick", "paper") and write CSV, PNG and
+    """Run the Section IV study with ``preset`` (a name of :data:`PRESETS`) and write CSV, PNG and
     summary files to ``out``; returns the JSON-able summary (also written as summary.json)."""
     from tqdm.auto import tqdm
 
@@ -310,11 +314,9 @@ def run_flight_error_study(params: FlightParams, preset: str, out: Path, seed: i
 
     if not isinstance(params, FlightParams):
         raise ValueError(f"params must be a FlightParams, got {type(params).__name__}")
-    if preset not in PRESETS:
-        raise ValueError(f"preset {preset!r} is not one of {sorted(PRESETS)}")
+    pr = get_preset(PRESETS, preset)
     if not is_integer(seed):
         raise ValueError(f"seed must be an integer, got {seed!r}")
-    pr = PRESETS[preset]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     params = dataclasses.replace(params, disturbance=False)
