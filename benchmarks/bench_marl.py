@@ -4,7 +4,7 @@
     python benchmarks/bench_marl.py --quick
 
 Single-threaded (torch.set_num_threads(1)), M = 4 agents, K = 10 UEs, hidden 256x256, the
-environment's observation width. The paper's learner (MaddpgConfig.paper(): batch 128, an update
+environment's observation width. The paper's learner (MaddpgConfig.paper_maddpg(): batch 128, an update
 every slot): the median time of one update of the stacked implementation (lere.marl.MADDPG) against
 the plain per-agent loop (lere.marl.reference) on the same batches. The shared learner (the default:
 batch 256, an update every 4 slots): one critic+actor update pair. Then a few FM training episodes
@@ -53,7 +53,7 @@ def main() -> None:
     from lere.marl.reference import LoopMADDPG
 
     base = LereConfig()
-    paper_cfg = dataclasses.replace(base, maddpg=MaddpgConfig.paper())
+    paper_cfg = dataclasses.replace(base, maddpg=MaddpgConfig.paper_maddpg())
     sc, mc = base.scenario, paper_cfg.maddpg
     m, o, a, b = sc.n_uavs, observation_dim(sc), 3 + sc.n_ues, mc.batch_size
     reps = 20 if args.quick else 100
@@ -73,15 +73,16 @@ def main() -> None:
     shared_batches = _env_batches(sc, sh.batch_size)
     per_step_paper = c_stacked / mc.update_every
     for prior in ("lloyd-ppa", "kmeans-ppa"):
-        shared = SharedMADDPG(sc, dataclasses.replace(sh, prior=prior), seed=0)
+        shared = SharedMADDPG(sc, dataclasses.replace(sh, shared=dataclasses.replace(sh.shared, prior=prior)),
+                              seed=0)
         w_pair, c_pair = time_updates(lambda bt: (shared.update(bt), shared.update(bt)), shared_batches, reps // 2)
         print(f"Shared learner update pair, {prior} prior (critic twice, actor once: policy_delay "
-              f"{sh.policy_delay}; batch {sh.batch_size} x {m} agents, hidden {list(sh.hidden)}): "
+              f"{sh.shared.policy_delay}; batch {sh.batch_size} x {m} agents, hidden {list(sh.hidden)}): "
               f"{w_pair * 1e3:.2f} ms wall, {c_pair * 1e3:.2f} ms CPU")
-        if prior == sh.prior:
+        if prior == sh.shared.prior:
             per_step_shared = c_pair / 2 / sh.update_every
     print(f"  update cost per env step: paper {per_step_paper * 1e3:.2f} ms (every {mc.update_every}), shared "
-          f"({sh.prior}) {per_step_shared * 1e3:.2f} ms (every {sh.update_every}); ratio "
+          f"({sh.shared.prior}) {per_step_shared * 1e3:.2f} ms (every {sh.update_every}); ratio "
           f"{per_step_paper / per_step_shared:.2f} x")
 
     # Steady state: every learner starts updating once a batch is stored (at most 256 steps, inside episode 3);
