@@ -1,9 +1,8 @@
 """The one episode loop and the seeding every trainer shares.
 
-Training (:mod:`lere.marl.trainer`, relabelled or not),
-evaluation (:mod:`lere.marl.evaluation`), the RLAC bank and the oracle all step the env through
-:func:`run_episode`, so the order of act, step and bookkeeping, and with it every random draw, is
-the same everywhere. The rollout, not the env, applies the reward: the env's ``step_record`` is physics
+Training (:mod:`lere.marl.trainer`, relabelled or not), evaluation (:mod:`lere.marl.evaluation`), the RLAC
+bank and the oracle all step the env through :func:`run_episode`, so the order of act, step and bookkeeping, and
+with it every random draw, is the same everywhere. The rollout, not the env, applies the reward: the env's ``step_record`` is physics
 and radio, and :func:`lere.rewards.score_step` scores its record with the reward the caller gives (the
 env's own ``reward`` when none is given). The seeding helpers are what makes a group of one candidate reproduce an
 independent training run exactly (docs/design.md "Conventions").
