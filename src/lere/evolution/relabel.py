@@ -28,11 +28,11 @@ def train_group(job: TrainJob) -> dict[str, Any]:
 
     from lere.evolution.training import evaluation_entry
     from lere.marl import evaluate, train
-    from lere.rewards import load_reward
+    from lere.rewards import reward_from_code
 
     if not job.members:
         raise ValueError("job.members: a group job needs at least one member")
-    rewards = [load_reward(code, name=name) for name, code, _ in job.members]
+    rewards = [reward_from_code(code, name=name) for name, code, _ in job.members]
     first = train(job.config, rewards[0], motion=job.motion, episodes=job.episodes, seed=job.seed, progress=False,
                   threads=1, device=job.device, relabel=rewards[1:])
     sc = job.config.scenario

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from lere.config import LereConfig, config_from_dict, read_config_data
+from lere.env import ENV_VERSION
 from lere.io import atomic_write, atomic_write_json, atomic_write_text
 from lere.marl.learner import LEARNERS, Learner, check_device, make_learner
 from lere.marl.replay import ReplayBuffer
@@ -30,6 +31,8 @@ log = logging.getLogger("lere.marl")
 
 CHECKPOINT_FORMAT = "lere-maddpg-checkpoint-v1"
 RUN_FORMAT = "lere-train-run-v1"
+# the env version of the runs written before run.json recorded one (lere.env.uav_env's version history)
+_UNRECORDED_ENV_VERSION = 3
 
 __all__ = ["CHECKPOINT_FORMAT", "RUN_FORMAT", "load_run", "load_run_config", "prepare_run_dir", "mark_run", "read_run_json", "load_checkpoint",
            "config_diff", "write_metrics", "tensorboard_writer", "checkpoint_state", "save_checkpoint",
@@ -74,19 +77,27 @@ def read_run_json(run_dir: Path) -> dict[str, Any]:
 
 
 def load_run_config(run_dir: Path) -> LereConfig:
-    """A run's stored ``config.toml``, with the learner fields that run had, not today's defaults.
+    """A run's stored ``config.toml``, when the run is of the env version this lere builds.
 
-    A run stored before each learner had its config class keeps a learner's fields flat in ``[maddpg]``; they
-    move into its section. Fields added after a run was stored would otherwise take their new defaults and
-    silently change the stored policy: a run without ``prior_altitudes`` flew its K-means prior at the
-    fixed ``prior_altitude`` (``prior_altitudes = 1``; the altitude search became the default later)."""
+    A policy is trained for one layout of the observation and the action, ``lere.env.ENV_VERSION``, which run.json
+    records: a run of another version is refused, naming the version found and the one needed, rather than loaded
+    into an env it was not trained for. Runs written before run.json recorded it are of version 3 when their
+    config has ``[maddpg] prior_altitudes`` (added after the last layout change); older ones are refused, as their
+    learner also had other defaults. A run stored before each learner had its config class keeps a learner's
+    fields flat in ``[maddpg]``; they move into its section."""
     data = read_config_data(run_dir / "config.toml")
     maddpg = data.setdefault("maddpg", {})
     for name, spec in LEARNERS.items():
         for f in dataclasses.fields(spec.config):
             if f.name in maddpg:
                 maddpg.setdefault(name, {})[f.name] = maddpg.pop(f.name)
-    maddpg.setdefault("shared", {}).setdefault("prior_altitudes", 1)
+    found = read_run_json(run_dir).get("env_version")
+    if found is None:
+        found = _UNRECORDED_ENV_VERSION if "prior_altitudes" in maddpg.get("shared", {}) else None
+    if found != ENV_VERSION:
+        shown = "unknown (not recorded, and a config from before prior_altitudes)" if found is None else found
+        raise ValueError(f"run {str(run_dir)!r} is of env version {shown}, this lere builds env version {ENV_VERSION} "
+                         "(the version history of lere.env.uav_env): load it with the lere of its version")
     return config_from_dict(LereConfig, data)
 
 
@@ -207,7 +218,7 @@ def _as_random_state(state: Any) -> tuple:
 
 def stored_reward(run_dir: Path, meta: Mapping[str, Any]) -> Any:
     """The reward a run was trained with: its name if built in, else its stored code."""
-    from lere.rewards import NAMED_REWARDS, get_reward, load_reward
+    from lere.rewards import NAMED_REWARDS, get_reward, reward_from_code
 
     name = meta["reward"]
     if name in NAMED_REWARDS:
@@ -216,4 +227,4 @@ def stored_reward(run_dir: Path, meta: Mapping[str, Any]) -> Any:
     if not path.is_file():
         raise FileNotFoundError(f"run {str(run_dir)!r} used reward {name!r} without stored code (no reward.py); "
                                 "pass the reward object again")
-    return load_reward(path.read_text(encoding="utf-8"), name=name)
+    return reward_from_code(path.read_text(encoding="utf-8"), name=name)

@@ -6,7 +6,7 @@ and the checkpoint format are :mod:`lere.marl.rundir`; the presets :mod:`lere.ma
 the history gets S_ep, PER_ep, the cooperative return, steps/s, every reward component's mean and
 variance across agents (the evolution engine's macro feedback) and the mean losses.
 
-Run directory (``out``): ``run.json`` (what was run, status), ``config.toml`` (the resolved
+Run directory (``out``): ``run.json`` (what was run, the env version, status), ``config.toml`` (the resolved
 config), ``reward.py`` (the reward code), ``metrics.csv`` / ``metrics.jsonl`` (history),
 ``evaluations.jsonl`` (periodic evaluations on fixed test seeds), ``checkpoint.pt`` (networks,
 optimizers, noise and buffer RNG states, python/torch RNG states, counters, history and, with
@@ -30,7 +30,7 @@ import numpy as np
 
 from lere.config import LereConfig, is_integer, save_config
 from lere.env import UavCellFreeEnv, UavCellFreeVecEnv
-from lere.env.uav_env import MOTIONS
+from lere.env.uav_env import ENV_VERSION, MOTIONS
 from lere.interrupts import caused_by_ctrl_c
 from lere.io import atomic_write_json, atomic_write_text
 from lere.marl.evaluation import EvalResult, eval_row, evaluate
@@ -54,12 +54,12 @@ def resolve_reward(reward: Any) -> Any:
     """A reward object from a name (``lere.rewards.NAMED_REWARDS``), reward code text, or an object
     with ``evaluate(record)`` (returned as is)."""
     if isinstance(reward, str):
-        from lere.rewards import NAMED_REWARDS, get_reward, load_reward
+        from lere.rewards import NAMED_REWARDS, get_reward, reward_from_code
 
         if reward in NAMED_REWARDS:
             return get_reward(reward)
         if "\n" in reward or "def " in reward:
-            return load_reward(reward)
+            return reward_from_code(reward)
         raise ValueError(f"unknown reward {reward!r}; valid names: {sorted(NAMED_REWARDS)} (or pass reward code "
                          "text / a reward object)")
     if callable(getattr(reward, "evaluate", None)):
@@ -201,9 +201,9 @@ def train(config: LereConfig | None, reward: Any = None, motion: str = "fm", epi
         evaluations += ckpt["evaluations"]
         start_episode, env_steps = int(ckpt["episode"]), int(ckpt["env_steps"])
 
-    run_meta = {"format": RUN_FORMAT, "motion": motion, "seed": int(seed), "episodes": total_episodes,
-                "reward": reward_name, "device": str(dev), "obs_dim": env.obs_dim, "action_dim": env.action_dim,
-                "n_agents": env.n_agents, "n_antennas": config.scenario.radio.n_antennas,
+    run_meta = {"format": RUN_FORMAT, "env_version": ENV_VERSION, "motion": motion, "seed": int(seed),
+                "episodes": total_episodes, "reward": reward_name, "device": str(dev), "obs_dim": env.obs_dim,
+                "action_dim": env.action_dim, "n_agents": env.n_agents, "n_antennas": config.scenario.radio.n_antennas,
                 "eval_seeds": list(test_seeds), "status": "running", "episodes_done": start_episode}
     if run_dir is not None:
         if not resume:
