@@ -328,12 +328,25 @@ def config_from_dict(cls: type, data: dict[str, Any], where: str = "") -> Any:
             kwargs[name] = float(value)
         else:
             kwargs[name] = value
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:
+        # a key of this table that the file set is named as the file spells it, not as the dataclass field
+        owner, _, key = (exc.field or "").partition(".")
+        if owner == cls.__name__ and key.split("[")[0] in data:
+            raise exc.named(f"[{where}] {key}" if where else key) from None
+        raise
 
 
 def load_config(path: str | os.PathLike[str] | None = None) -> LereConfig:
     """Read a TOML file into a validated :class:`LereConfig` (defaults for absent keys)."""
-    return LereConfig() if path is None else config_from_dict(LereConfig, read_config_data(path))
+    if path is None:
+        return LereConfig()
+    data = read_config_data(path)
+    try:
+        return config_from_dict(LereConfig, data)
+    except ConfigError as exc:
+        raise ConfigError(f"config file {str(path)!r}: {exc}") from None
 
 
 def read_config_data(path: str | os.PathLike[str]) -> dict[str, Any]:
