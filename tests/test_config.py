@@ -22,8 +22,8 @@ def test_defaults_match_paper_table():
     assert math.isclose(r.wavelength, 0.15)
     s = ScenarioConfig()
     assert (s.n_uavs, s.n_ues, s.episode_length) == (4, 10, 100)
-    # the paper's MADDPG (Table) is MaddpgConfig.paper(); the default learner keeps its networks and rates
-    m = MaddpgConfig.paper()
+    # the paper's MADDPG (Table) is MaddpgConfig.paper_maddpg(); the default learner keeps its networks and rates
+    m = MaddpgConfig.paper_maddpg()
     assert m.learner == "paper" and m.hidden == (256, 256)
     assert (m.lr_actor, m.lr_critic, m.gamma, m.tau) == (3e-4, 1e-3, 0.99, 0.001)
     assert (m.buffer_size, m.batch_size) == (50_000, 128)
@@ -97,3 +97,14 @@ def test_mass_accepts_exactly_positive_finite(value):
     else:
         with pytest.raises(ConfigError, match="mass|hover"):
             FlightParams(mass=value)
+
+
+def test_argument_checks_refuse_bools_and_take_numpy_numbers():
+    import numpy as np
+
+    from lere.config import is_integer, is_real
+
+    assert is_integer(3) and is_integer(np.int64(3), 0) and is_integer(64, 1, 64)
+    assert not any([is_integer(True), is_integer(3.0), is_integer(-1, 0), is_integer(65, 1, 64), is_integer("3")])
+    assert is_real(0.5) and is_real(np.float32(1.0)) and is_real(2)
+    assert not any([is_real(False), is_real(float("nan")), is_real(float("inf")), is_real("1")])

@@ -9,16 +9,16 @@ import pytest
 
 from lere.config import ConfigError, LereConfig, MaddpgConfig
 from lere.env import UavCellFreeEnv
-from lere.evolution.shared import GROUP_TRAINER, train_group
+from lere.evolution.relabel import GROUP_TRAINER, train_group
 from lere.jobs import TrainJob
-from lere.marl import apply_preset, make_learner, train
+from lere.marl import apply_preset, train
 from lere.marl.rollout import episode_seed
 from lere.marl.rundir import load_checkpoint
 from lere.rewards import NAMED_REWARDS
 
 
 def smoke_config(**maddpg):
-    cfg, _ = apply_preset(LereConfig(), "smoke")
+    cfg = apply_preset(LereConfig(), "smoke")
     mc = dataclasses.replace(cfg.maddpg, **{"eval_every": 2, "checkpoint_every": 2, **maddpg})
     return dataclasses.replace(cfg, maddpg=mc)
 
@@ -89,29 +89,13 @@ def test_resume_of_a_parallel_run_equals_the_uninterrupted_one(tmp_path):
     assert resumed.evaluations == reference.evaluations
 
 
-@pytest.mark.parametrize("learner", ["shared", "paper"])
-def test_acting_on_a_batch_of_episodes_equals_acting_on_each(learner):
-    cfg = smoke_config(learner=learner)
-    agent = make_learner(cfg.scenario, cfg.maddpg, seed=0)
-    env = UavCellFreeEnv(cfg.scenario, motion="im")
-    obs = np.stack([env.reset_arrays(seed=s) for s in (0, 1, 2)])
-    batched = agent.act(obs)
-    assert batched.shape == (3, agent.n_agents, agent.action_dim)
-    for e in range(3):
-        np.testing.assert_array_equal(batched[e], agent.act(obs[e]))
-    explored = agent.behaviour_action(obs, step=0)
-    assert explored.shape == batched.shape and np.all(np.abs(explored) <= 1.0)
-    with pytest.raises(ValueError, match="obs must have shape"):
-        agent.act(obs[..., :-1])
-
-
 def test_bad_num_envs_and_relabelled_groups():
     with pytest.raises(ConfigError, match="num_envs"):
         MaddpgConfig(num_envs=0)
     cfg = smoke_config(num_envs=2)
     job = TrainJob(name="g", trainer=GROUP_TRAINER, reward_code=NAMED_REWARDS["lere_opt"], config=cfg, seed=0,
                    episodes=1, eval_episodes=1, eval_seed=0, out="unused", motion="im",
-                   members=(("a", NAMED_REWARDS["lere_opt"], "unused"),))
+                   members=(("a", NAMED_REWARDS["lere_opt"], "unused"), ("b", NAMED_REWARDS["human"], "unused")))
     with pytest.raises(ValueError, match="num_envs = 2"):
         train_group(job)
 

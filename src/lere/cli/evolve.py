@@ -31,6 +31,7 @@ from lere.cli import (EXIT_INTERRUPTED, UsageError, add_common_arguments, add_de
                       add_layout_arguments, check_backend_and_key, check_device, configured, designer_changes,
                       seed_of)
 from lere.config import FLIGHT_PROFILES
+from lere.presets import PRESET_NAMES
 
 _OVERRIDES = ("method", "designer", "base_url", "model", "preset", "backend", "address", "workers", "iterations",
               "candidates", "train_episodes", "motion", "relabel", "no_macro", "no_micro", "no_logic", "no_context",
@@ -49,7 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--method", choices=("lere", "eureka"), default=None,
                         help=f"reward-design method (default: evolution.method, {d.method})")
     add_designer_arguments(parser)
-    parser.add_argument("--preset", choices=("smoke", "quick", "paper"), default=None,
+    parser.add_argument("--preset", choices=PRESET_NAMES, default=None,
                         help="budget preset applied on top of --config (default: none)")
     parser.add_argument("--resume", metavar="RUN", default=None, help="continue the evolution run in RUN")
     parser.add_argument("--backend", choices=("local", "ray"), default=None,

@@ -18,10 +18,10 @@ from pathlib import Path
 
 import tomli_w
 
-from lere.config import LereConfig, config_to_dict
+from lere.config import LereConfig, config_to_dict, flat_config_dict, is_integer
 from lere.experiments import (ablation, antennas, convergence, cross_eval, efficiency, flight_study, imfm, oracle,
                               trajectories, transfer)
-from lere.experiments.claims import compute_claims, flight_trend_counts, weak_policies
+from lere.experiments.claims import below_baselines_verdict, compute_claims, flight_trend_counts
 from lere.experiments.core import ExperimentOutput, ReproContext
 from lere.experiments.layouts import EPISODE_FOLDER, LAYOUT_FREE, READINGS, layout_folder, pool, reading_config
 from lere.experiments.presets import ReproducePreset, get_preset
@@ -82,7 +82,9 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str,
                      "decentralized K-means-PPA rule each UAV computes from its own observation, which an anchor "
                      "keeps them near (docs/design.md \"Learner\"). The 'paper' preset trains the paper's MADDPG.")
         if learner_overrides:
-            lines.append(f"This preset sets {', '.join(f'{k} = {v}' for k, v in learner_overrides.items())} on that "
+            settings = {k: v for key, value in learner_overrides.items()
+                        for k, v in (value.items() if isinstance(value, Mapping) else [(key, value)])}
+            lines.append(f"This preset sets {', '.join(f'{k} = {v}' for k, v in settings.items())} on that "
                          "learner (lere.experiments.presets says why).")
     if preset != "paper":
         lines.append(f"This is a '{preset}' preset result: small training budgets, shorter episodes and fewer Monte "
@@ -103,13 +105,9 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str,
                           for col, (n, total) in counts.items())
         lines.append(f"Flight model: of the paper's Section IV trends, our model shows {shown} (table in the flight "
                      "section).")
-    table = _table(outputs, "oracle", "oracle")
-    weak = None if table is None else weak_policies(table)
-    if weak is not None and weak[0]:
-        names, floor = weak
-        lines.append(f"At this budget the MADDPG policies {names} score below the random/hover baselines "
-                     f"({floor:.2f} bit/s/Hz): they have not learned the task, so the claims table's reward-design "
-                     "comparisons compare near-untrained policies.")
+    verdict = below_baselines_verdict(outputs)
+    if verdict is not None:
+        lines.append(verdict)
     return lines
 
 
@@ -182,7 +180,7 @@ def reproduce(preset: str | ReproducePreset = "quick", out: Path | str = "reprod
         budget = dataclasses.replace(budget, workers=workers)
     layouts = tuple(budget.layout_seeds if layout_seeds is None else layout_seeds)
     if not layouts or len(set(layouts)) != len(layouts) or any(
-            isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in layouts):
+            not is_integer(s, 0) for s in layouts):
         raise ValueError(f"layout_seeds must be distinct non-negative integers, got {list(layouts)}")
     selected = [k for k in EXPERIMENTS if k not in OPT_IN] if not only else list(only)
     unknown = [k for k in selected if k not in EXPERIMENTS]
@@ -195,8 +193,8 @@ def reproduce(preset: str | ReproducePreset = "quick", out: Path | str = "reprod
         openai_api_key(base.evolution)  # no key for the evolution runs: say so before hours of other experiments
     out = Path(out)
     # a budget of one's own is stamped whole: another budget under the same name is another reproduction
-    stamp = {"preset": _preset_dict(budget) if own_budget else preset, "seed": seed, "config": config_to_dict(base), "ue_layout": ue_layout,
-             "layout_seeds": list(layouts) if ue_layout == "fixed" else []}
+    stamp = {"preset": _preset_dict(budget) if own_budget else preset, "seed": seed, "config": flat_config_dict(base),
+             "ue_layout": ue_layout, "layout_seeds": list(layouts) if ue_layout == "fixed" else []}
     stamp_path = out / "reproduce.json"
     if stamp_path.is_file() and not force:
         previous = json.loads(stamp_path.read_text(encoding="utf-8"))

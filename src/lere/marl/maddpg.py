@@ -22,7 +22,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from lere.config import MaddpgConfig
+from lere.config import MaddpgConfig, ScenarioConfig, is_integer
+from lere.env.observation import observation_dim
 from lere.marl.networks import StackedMLP, clip_grad_norm_per_agent, frozen_copy, soft_update_
 from lere.marl.noise import make_noise
 from lere.marl.replay import Batch
@@ -69,7 +70,7 @@ class MADDPG:
         if not isinstance(config, MaddpgConfig):
             raise ValueError(f"config must be a MaddpgConfig, got {type(config).__name__}")
         for name, value in (("n_agents", n_agents), ("obs_dim", obs_dim), ("action_dim", action_dim)):
-            if not isinstance(value, (int, np.integer)) or value < 1:
+            if not is_integer(value, 1):
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
         self.n_agents, self.obs_dim, self.action_dim = int(n_agents), int(obs_dim), int(action_dim)
         self.config = config
@@ -88,6 +89,12 @@ class MADDPG:
         """gradient updates done so far"""
         # Agent m's critic sees its own fresh action in slot m and the buffer actions elsewhere.
         self._own_slot = torch.eye(m, dtype=torch.float32, device=self.device).view(m, 1, m, 1)
+
+    @classmethod
+    def for_scenario(cls, scenario: ScenarioConfig, config: MaddpgConfig, device: str | torch.device = "cpu",
+                     seed: int = 0) -> MADDPG:
+        """The learner for ``scenario``'s dimensions (the registry's constructor, ``lere.marl.LEARNERS``)."""
+        return cls(scenario.n_uavs, observation_dim(scenario), 3 + scenario.n_ues, config, device=device, seed=seed)
 
     # ------------------------------------------------------------------------------------------
     def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray:
@@ -142,7 +149,7 @@ class MADDPG:
         q_pi = self.critic(state, joint.reshape(m, b, -1))
         # Plus the original MADDPG code's small L2 penalty on the pre-tanh output (Lowe et al. 2017,
         # openai/maddpg): without it the actor runs into tanh saturation, where its gradient vanishes.
-        actor_loss_m = -q_pi.mean(dim=(1, 2)) + cfg.actor_preact_reg * pre.pow(2).mean(dim=(1, 2))
+        actor_loss_m = -q_pi.mean(dim=(1, 2)) + cfg.paper.actor_preact_reg * pre.pow(2).mean(dim=(1, 2))
         actor_norm = actor_step_and_soft_updates(self, actor_loss_m.sum())
         self.updates += 1
         return {"critic_loss": float(critic_loss_m.detach().mean()), "actor_loss": float(actor_loss_m.detach().mean()),
@@ -209,9 +216,9 @@ def restore_learner_state(agent: Any, state: dict[str, Any], learner: str) -> No
     """Load :func:`learner_state` into ``agent`` after checking it is for the same learner, dimensions and widths."""
     if state.get("learner", "paper") != learner or state.get("dims") != agent.dims() \
             or list(state.get("hidden", [])) != list(agent.config.hidden):
-        raise ValueError(f"learner state is for learner {state.get('learner', 'paper')!r}, dims {state.get('dims')} "
-                         f"and hidden {state.get('hidden')}; this learner is {learner!r} with dims {agent.dims()} "
-                         f"and hidden {list(agent.config.hidden)}")
+        raise ValueError(f"the learner state was trained for learner {state.get('learner', 'paper')!r}, dims "
+                         f"{state.get('dims')} and hidden {state.get('hidden')}; this learner is {learner!r} with dims "
+                         f"{agent.dims()} and hidden {list(agent.config.hidden)}")
     for name in _STATE_MODULES:
         getattr(agent, name).load_state_dict(state[name])
     agent.noise.load_state_dict(state["noise"])

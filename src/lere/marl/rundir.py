@@ -1,4 +1,5 @@
-"""A training run's directory: run.json, metrics files, TensorBoard, checkpoints and their exact restore.
+"""A training run's directory: run.json, metrics files, TensorBoard, checkpoints and their exact restore, and
+loading a run (its config, its learner, its run.json).
 
 The layout is described in :mod:`lere.marl.trainer`; every file is written atomically.
 """
@@ -13,7 +14,6 @@ import logging
 import math
 import random
 import shutil
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -21,10 +21,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from lere.config import LereConfig, load_config
+from lere.config import LereConfig, config_from_dict, read_config_data
 from lere.env import ENV_VERSION
 from lere.io import atomic_write, atomic_write_json, atomic_write_text
-from lere.marl.learner import Learner
+from lere.marl.learner import LEARNERS, Learner, check_device, make_learner
 from lere.marl.replay import ReplayBuffer
 
 log = logging.getLogger("lere.marl")
@@ -34,7 +34,7 @@ RUN_FORMAT = "lere-train-run-v1"
 # the env version of the runs written before run.json recorded one (lere.env.uav_env's version history)
 _UNRECORDED_ENV_VERSION = 3
 
-__all__ = ["CHECKPOINT_FORMAT", "RUN_FORMAT", "load_run_config", "prepare_run_dir", "mark_run", "read_run_json", "load_checkpoint",
+__all__ = ["CHECKPOINT_FORMAT", "RUN_FORMAT", "load_run", "load_run_config", "prepare_run_dir", "mark_run", "read_run_json", "load_checkpoint",
            "config_diff", "write_metrics", "tensorboard_writer", "checkpoint_state", "save_checkpoint",
            "restore_checkpoint", "stored_reward"]
 
@@ -83,17 +83,39 @@ def load_run_config(run_dir: Path) -> LereConfig:
     records: a run of another version is refused, naming the version found and the one needed, rather than loaded
     into an env it was not trained for. Runs written before run.json recorded it are of version 3 when their
     config has ``[maddpg] prior_altitudes`` (added after the last layout change); older ones are refused, as their
-    learner also had other defaults."""
-    path = run_dir / "config.toml"
+    learner also had other defaults. A run stored before each learner had its config class keeps a learner's
+    fields flat in ``[maddpg]``; they move into its section."""
+    data = read_config_data(run_dir / "config.toml")
+    maddpg = data.setdefault("maddpg", {})
+    for name, spec in LEARNERS.items():
+        for f in dataclasses.fields(spec.config):
+            if f.name in maddpg:
+                maddpg.setdefault(name, {})[f.name] = maddpg.pop(f.name)
     found = read_run_json(run_dir).get("env_version")
     if found is None:
-        with open(path, "rb") as fh:
-            found = _UNRECORDED_ENV_VERSION if "prior_altitudes" in tomllib.load(fh).get("maddpg", {}) else None
+        found = _UNRECORDED_ENV_VERSION if "prior_altitudes" in maddpg.get("shared", {}) else None
     if found != ENV_VERSION:
         shown = "unknown (not recorded, and a config from before prior_altitudes)" if found is None else found
         raise ValueError(f"run {str(run_dir)!r} is of env version {shown}, this lere builds env version {ENV_VERSION} "
                          "(the version history of lere.env.uav_env): load it with the lere of its version")
-    return load_config(path)
+    return config_from_dict(LereConfig, data)
+
+
+def load_run(run_dir: str | Path, device: str = "cpu") -> tuple[LereConfig, Learner, dict[str, Any]]:
+    """The stored config, the trained learner (from ``checkpoint.pt``) and ``run.json`` of a run, with
+    ``episodes_trained`` and ``env_steps`` from the checkpoint."""
+    run_dir = Path(run_dir)
+    meta = read_run_json(run_dir)
+    config = load_run_config(run_dir)
+    ckpt = load_checkpoint(run_dir / "checkpoint.pt")
+    agent = make_learner(config.scenario, config.maddpg, device=check_device(device),
+                         seed=int(ckpt["agent"].get("seed", 0)))
+    try:
+        agent.load_state_dict(ckpt["agent"])
+    except ValueError as exc:  # the learner's own check of learner, dimensions and widths, said for this run
+        raise ValueError(f"the checkpoint in {str(run_dir)!r} does not fit its config.toml (M={config.scenario.n_uavs}, "
+                         f"K={config.scenario.n_ues}): {exc}") from exc
+    return config, agent, {**meta, "episodes_trained": int(ckpt["episode"]), "env_steps": int(ckpt["env_steps"])}
 
 
 def load_checkpoint(path: Path) -> dict[str, Any]:

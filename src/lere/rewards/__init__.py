@@ -21,7 +21,7 @@ from lere.rewards.components import (
     ETA_V,
     POSITION_ERROR_SCALE,
 )
-from lere.rewards.context import COMPONENT_NAMES, ComponentLibrary, RewardContext, describe_context
+from lere.rewards.reward_context import COMPONENT_NAMES, ComponentLibrary, RewardContext, describe_context
 from lere.rewards.hybrid import (
     EpisodeScores,
     HybridReward,

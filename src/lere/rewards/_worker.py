@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from lere.rewards.context import RewardContext
+from lere.rewards.reward_context import RewardContext
 from lere.rewards.hybrid import HybridReward
 from lere.rewards.screening import FORBIDDEN_ATTRS, RewardRejected, exec_restricted
 

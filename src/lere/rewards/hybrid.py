@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from lere.record import EpisodeRecord, StepRecord
-from lere.rewards.context import RewardContext
+from lere.rewards.reward_context import RewardContext
 from lere.rewards.screening import (
     MAX_REWARD,
     RewardRejected,
