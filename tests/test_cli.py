@@ -455,6 +455,14 @@ def test_a_bug_exits_1_with_the_traceback_not_as_bad_input(monkeypatch, capsys):
     assert "this is a bug, please report it" in err
 
 
+def test_a_folder_holding_another_reproduction_is_bad_input_not_a_bug(tmp_path, capsys):
+    # the user named the folder (lere.io.FolderInUse, raised before any work): exit 2 with one line, no traceback
+    (tmp_path / "reproduce.json").write_text(json.dumps({"preset": "quick"}))
+    assert main(["reproduce", "--preset", "smoke", "--only", "flight_errors", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "holds a reproduction with another preset" in err and "Traceback" not in err
+
+
 def test_resume_of_a_complete_run_says_so(tmp_path, capsys):
     run = tmp_path / "run"
     run.mkdir()

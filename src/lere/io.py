@@ -13,7 +13,17 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_write", "atomic_write_text", "atomic_write_bytes", "atomic_write_json"]
+__all__ = ["FolderInUse", "NotARunFolder", "atomic_write", "atomic_write_text", "atomic_write_bytes",
+           "atomic_write_json"]
+
+
+class FolderInUse(FileExistsError):
+    """An output folder the user named holds something else (another run, another reproduction): their input to
+    change, not a fault of the program."""
+
+
+class NotARunFolder(FileNotFoundError):
+    """A folder or file the user named as input lacks what the command reads (run.json, a checkpoint, a result)."""
 
 
 def atomic_write(path: str | os.PathLike[str], writer: Callable[[IO[bytes]], None]) -> None:

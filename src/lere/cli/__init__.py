@@ -28,6 +28,7 @@ from pathlib import Path
 from lere import __version__
 from lere.config import ConfigError, LereConfig
 from lere.interrupts import caused_by_ctrl_c
+from lere.io import FolderInUse, NotARunFolder
 
 __all__ = ["main", "COMMANDS", "EXIT_INTERRUPTED", "EXIT_BAD_INPUT", "UsageError"]
 
@@ -220,7 +221,7 @@ def _flag_words(exc: ConfigError, args: argparse.Namespace) -> ConfigError:
 
 def _bad_input(exc: BaseException) -> bool:
     """Whether ``exc`` refuses the user's input (exit 2) rather than reports a bug (exit 1)."""
-    if isinstance(exc, (ConfigError, UsageError)):
+    if isinstance(exc, (ConfigError, UsageError, FolderInUse, NotARunFolder)):
         return True
     # a reward file the user wrote that screening rejects, or that misbehaves in training, is their input too;
     # looked up only when loaded: without lere.rewards imported, neither can have been raised

@@ -48,7 +48,7 @@ from lere.evolution.report import candidates_csv, plot_rounds, render_report
 from lere.evolution.rlac import EpisodeBank, ScreenResult, screen_candidate
 from lere.evolution.training import DEFAULT_TRAINER
 from lere.interrupts import caused_by_ctrl_c
-from lere.io import atomic_write_json, atomic_write_text
+from lere.io import FolderInUse, atomic_write_json, atomic_write_text
 from lere.jobs import TrainJob, check_backend, keyed_config, run_jobs, save_result, stored_result
 
 __all__ = ["EvolutionResult", "run_lere", "run_eureka", "load_result", "RUN_FORMAT"]
@@ -397,7 +397,7 @@ def _start(config: LereConfig, out: Path, seed: int, resume: bool, designer: Des
         if meta.get("format") != RUN_FORMAT:
             raise ValueError(f"{run_json}: not an evolution run (format {meta.get('format')!r})")
         if not resume:
-            raise FileExistsError(f"{str(out)!r} already holds an evolution run; pass resume=True (--resume) to "
+            raise FolderInUse(f"{str(out)!r} already holds an evolution run; pass resume=True (--resume) to "
                                   "continue it or choose another --out")
         stored = load_config(out / "config.toml")
         if keyed_config(stored) != keyed_config(config):  # the backend and worker count may change
@@ -409,7 +409,7 @@ def _start(config: LereConfig, out: Path, seed: int, resume: bool, designer: Des
             raise ValueError(f"trainer {trainer!r} differs from the run's {meta['trainer']!r}")
         wall_before = float(meta.get("wall_s", 0.0))
     elif out.is_dir() and any(out.iterdir()):
-        raise FileExistsError(f"{str(out)!r} is not empty and holds no evolution run; choose another --out")
+        raise FolderInUse(f"{str(out)!r} is not empty and holds no evolution run; choose another --out")
     check_backend(config.evolution.backend)
     # the designer first: a missing API key must not leave a half-made run directory behind
     budget = Budget.for_config(config.evolution, out / "budget.json")

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from lere.io import NotARunFolder
+
 __all__ = ["EvolutionResult", "Candidate", "load_result", "read_json", "RUN_FORMAT", "TIE_S_EP"]
 
 RUN_FORMAT = "lere-evolution-run-v1"
@@ -68,7 +70,7 @@ def load_result(out: str | Path) -> EvolutionResult:
     """Read ``result.json`` of a finished run."""
     path = Path(out) / "result.json"
     if not path.is_file():
-        raise FileNotFoundError(f"{str(out)!r} holds no finished evolution run (no result.json)")
+        raise NotARunFolder(f"{str(out)!r} holds no finished evolution run (no result.json)")
     d = json.loads(path.read_text(encoding="utf-8"))
     return EvolutionResult(method=d["method"], out=Path(d["out"]), designer=d["designer"], is_llm=d["is_llm"],
                            best_name=d["best_name"], best_code=d["best_code"], best_metrics=d["best_metrics"],

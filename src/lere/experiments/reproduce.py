@@ -26,7 +26,7 @@ from lere.experiments.core import ExperimentOutput, ReproContext
 from lere.experiments.layouts import EPISODE_FOLDER, LAYOUT_FREE, READINGS, layout_folder, pool, reading_config
 from lere.experiments.presets import ReproducePreset, get_preset
 from lere.experiments.report import environment_info, write_report
-from lere.io import atomic_write_json
+from lere.io import FolderInUse, atomic_write_json
 from lere.jobs import check_backend
 
 __all__ = ["EXPERIMENTS", "OPT_IN", "BEYOND", "reproduce", "discussion", "beyond_the_paper"]
@@ -199,7 +199,7 @@ def reproduce(preset: str | ReproducePreset = "quick", out: Path | str = "reprod
     if stamp_path.is_file() and not force:
         previous = json.loads(stamp_path.read_text(encoding="utf-8"))
         if previous != stamp:
-            raise FileExistsError(f"out: {out} holds a reproduction with another preset, seed, configuration or "
+            raise FolderInUse(f"out: {out} holds a reproduction with another preset, seed, configuration or "
                                   "layouts; choose another --out or pass --force to start it anew")
     if force:
         for stale in out.glob("**/experiments/*.json"):

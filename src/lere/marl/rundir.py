@@ -23,7 +23,7 @@ import torch
 
 from lere.config import LereConfig, config_from_dict, read_config_data
 from lere.env import ENV_VERSION
-from lere.io import atomic_write, atomic_write_json, atomic_write_text
+from lere.io import FolderInUse, NotARunFolder, atomic_write, atomic_write_json, atomic_write_text
 from lere.marl.learner import LEARNERS, Learner, check_device, make_learner
 from lere.marl.replay import ReplayBuffer
 
@@ -44,13 +44,13 @@ __all__ = ["CHECKPOINT_FORMAT", "RUN_FORMAT", "load_run", "load_run_config", "pr
 # ----------------------------------------------------------------------------------------------
 def prepare_run_dir(out: Path, force: bool) -> None:
     if out.exists() and not out.is_dir():
-        raise FileExistsError(f"out {str(out)!r} exists and is not a directory")
+        raise FolderInUse(f"out {str(out)!r} exists and is not a directory")
     if out.is_dir() and any(out.iterdir()):
         if not (out / "run.json").is_file():
-            raise FileExistsError(f"out {str(out)!r} is not empty and is not a LERE run directory; choose another "
+            raise FolderInUse(f"out {str(out)!r} is not empty and is not a LERE run directory; choose another "
                                   "path (--force only replaces LERE runs)")
         if not force:
-            raise FileExistsError(f"run directory {str(out)!r} already holds a run; pass force=True (--force) to "
+            raise FolderInUse(f"run directory {str(out)!r} already holds a run; pass force=True (--force) to "
                                   "replace it or resume=True (--resume) to continue it")
         shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -66,7 +66,7 @@ def mark_run(run_dir: Path, status: str, **extra: Any) -> None:
 def read_run_json(run_dir: Path) -> dict[str, Any]:
     path = run_dir / "run.json"
     if not path.is_file():
-        raise FileNotFoundError(f"{str(run_dir)!r} is not a LERE run directory (no run.json)")
+        raise NotARunFolder(f"{str(run_dir)!r} is not a LERE run directory (no run.json)")
     try:
         meta = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
@@ -120,7 +120,7 @@ def load_run(run_dir: str | Path, device: str = "cpu") -> tuple[LereConfig, Lear
 
 def load_checkpoint(path: Path) -> dict[str, Any]:
     if not path.is_file():
-        raise FileNotFoundError(f"no checkpoint at {str(path)!r}")
+        raise NotARunFolder(f"no checkpoint at {str(path)!r}")
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises RuntimeError / UnpicklingError / EOFError on damage
@@ -225,6 +225,6 @@ def stored_reward(run_dir: Path, meta: Mapping[str, Any]) -> Any:
         return get_reward(name)
     path = run_dir / "reward.py"
     if not path.is_file():
-        raise FileNotFoundError(f"run {str(run_dir)!r} used reward {name!r} without stored code (no reward.py); "
+        raise NotARunFolder(f"run {str(run_dir)!r} used reward {name!r} without stored code (no reward.py); "
                                 "pass the reward object again")
     return reward_from_code(path.read_text(encoding="utf-8"), name=name)
