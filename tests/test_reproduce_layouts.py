@@ -115,3 +115,20 @@ def test_cli_episode_reading_runs_that_reading_alone(tmp_path, without_evolution
     assert "a new layout every training and test episode" in md and "Beyond the paper" not in md
     assert main(["reproduce", "--preset", "smoke", "--only", "cross_eval", "--layout-seeds", "-1", "--out",
                  str(tmp_path / "neg"), "--no-progress"]) == 2
+
+
+def test_a_budget_of_ones_own_resumes_under_another_worker_count_and_refuses_another_budget(tmp_path):
+    import dataclasses
+
+    from lere.experiments.presets import get_preset
+    from lere.io import FolderInUse
+
+    own = dataclasses.replace(get_preset("smoke"), name="mine")
+    reproduce(own, out=tmp_path, only=["flight_errors"], progress=False, workers=1)
+    stored = (tmp_path / "experiments" / "flight_errors.json").stat().st_mtime_ns
+    # no result depends on the worker count, so it is no other reproduction: the finished experiment is loaded
+    reproduce(own, out=tmp_path, only=["flight_errors"], progress=False, workers=2)
+    assert (tmp_path / "experiments" / "flight_errors.json").stat().st_mtime_ns == stored
+    with pytest.raises(FolderInUse, match="another preset"):
+        reproduce(dataclasses.replace(own, eval_episodes=own.eval_episodes + 1), out=tmp_path, only=["flight_errors"],
+                  progress=False)

@@ -24,7 +24,7 @@ from lere.experiments import (ablation, antennas, convergence, cross_eval, effic
 from lere.experiments.claims import below_baselines_verdict, compute_claims, flight_trend_counts
 from lere.experiments.core import ExperimentOutput, ReproContext
 from lere.experiments.layouts import EPISODE_FOLDER, LAYOUT_FREE, READINGS, layout_folder, pool, reading_config
-from lere.experiments.presets import ReproducePreset, get_preset
+from lere.experiments.presets import PRESETS, ReproducePreset, get_preset
 from lere.experiments.report import environment_info, write_report
 from lere.io import FolderInUse, atomic_write_json
 from lere.jobs import check_backend
@@ -87,7 +87,8 @@ def discussion(outputs: dict[str, ExperimentOutput], preset: str, designer: str,
             lines.append(f"This preset sets {', '.join(f'{k} = {v}' for k, v in settings.items())} on that "
                          "learner (lere.experiments.presets says why).")
     if preset != "paper":
-        lines.append(f"This is a '{preset}' preset result: small training budgets, shorter episodes and fewer Monte "
+        what = f"a '{preset}' preset result" if preset in PRESETS else f"a result of the budget '{preset}'"
+        lines.append(f"This is {what}: small training budgets, shorter episodes and fewer Monte "
                      "Carlo realizations than the paper (see the preset in the configuration section). Absolute "
                      "S_ep values are not comparable with the paper's; trends are indicative at best.")
     lines.append("The paper does not state the airframe mass, arm length, motor time constant, mixer, speed/tilt "
@@ -192,15 +193,18 @@ def reproduce(preset: str | ReproducePreset = "quick", out: Path | str = "reprod
 
         openai_api_key(base.evolution)  # no key for the evolution runs: say so before hours of other experiments
     out = Path(out)
-    # a budget of one's own is stamped whole: another budget under the same name is another reproduction
-    stamp = {"preset": _preset_dict(budget) if own_budget else preset, "seed": seed, "config": flat_config_dict(base),
+    # a budget of one's own is stamped whole (but for its worker count, which no result depends on): another budget
+    # under the same name is another reproduction
+    own_stamp = {k: v for k, v in _preset_dict(budget).items() if k != "workers"} if own_budget else None
+    stamp = {"preset": own_stamp if own_budget else preset, "seed": seed, "config": flat_config_dict(base),
              "ue_layout": ue_layout, "layout_seeds": list(layouts) if ue_layout == "fixed" else []}
+    stamp = json.loads(json.dumps(stamp))  # as it reads back from the file (tuples become lists)
     stamp_path = out / "reproduce.json"
     if stamp_path.is_file() and not force:
         previous = json.loads(stamp_path.read_text(encoding="utf-8"))
         if previous != stamp:
             raise FolderInUse(f"out: {out} holds a reproduction with another preset, seed, configuration or "
-                                  "layouts; choose another --out or pass --force to start it anew")
+                              "layouts; choose another --out or pass --force to start it anew")
     if force:
         for stale in out.glob("**/experiments/*.json"):
             stale.unlink()
@@ -275,7 +279,9 @@ def _header(preset: str, seed: int, base: LereConfig, budget, started: str) -> d
     label = ("PAPER-SCALE RESULT" if preset == "paper" else
              "STANDARD-PRESET RESULT: reduced budgets (3 layouts x 3 training seeds), not the paper's scale"
              if preset == "standard" else
-             f"{preset.upper()}-PRESET RESULT: small budgets for a fast check, not the paper's scale")
+             f"{preset.upper()}-PRESET RESULT: small budgets for a fast check, not the paper's scale"
+             if preset in PRESETS else
+             f"RESULT OF THE BUDGET '{preset}' (its values in the configuration section), not the paper's scale")
     return {"title": "LERE reproduction report", "label": label, "preset": preset, "seed": seed,
             "designer": base.evolution.designer + (" (not an LLM)" if base.evolution.designer == "offline" else ""),
             "started": started, "total_wall_time_s": 0.0, "environment": environment_info(),
