@@ -16,12 +16,7 @@ import re
 import sys
 from pathlib import Path
 
-STYLE = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;line-height:1.4}"
-         "table{border-collapse:collapse;margin:0.5em 0 1.5em;font-size:0.85em}"
-         "th,td{border:1px solid #bbb;padding:3px 7px;text-align:right}th{background:#eee}"
-         "td:first-child,th:first-child{text-align:left}img{max-width:100%}"
-         "blockquote{color:#444;border-left:3px solid #ccc;margin-left:0;padding-left:1em}"
-         "pre{background:#f6f6f6;padding:1em;overflow:auto}")
+from lere.experiments.report import REPORT_STYLE
 
 _IMAGE = re.compile(r"^!\[(?P<alt>[^\]]*)\]\((?P<src>[^)]+)\)$")
 
@@ -100,7 +95,7 @@ def render(markdown: str, base: Path) -> str:
                 i += 1
             body.append(f"<p>{inline(' '.join(para))}</p>")
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
-            f"<style>{STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+            f"<style>{REPORT_STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
 
 
 def main(paths: list[str]) -> int:

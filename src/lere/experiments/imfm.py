@@ -46,7 +46,7 @@ from lere.experiments.training import REPRO_TRAINER
 from lere.io import atomic_write_json
 from lere.jobs import TrainJob
 
-__all__ = ["LEARNERS", "TEST_CHOICES", "TRAINING_CHOICES", "FM_TRAINING_THRESHOLD_PCT",
+__all__ = ["LEARNER_SETTINGS", "TEST_CHOICES", "TRAINING_CHOICES", "FM_TRAINING_THRESHOLD_PCT",
            "PAPER_DROP_PCT", "PAPER_GAIN_PCT", "run", "summary"]
 
 PAPER_DROP_PCT = (paper_values.CROSS_EVAL["Human-IM"]["drop"], paper_values.CROSS_EVAL["EUREKA-IM"]["drop"])
@@ -61,7 +61,7 @@ HEADLINE_PCT = 30.0
 
 
 # Learner name -> the MaddpgConfig fields it sets on the base config.
-LEARNERS: dict[str, Mapping[str, Any]] = {"paper": dict(PAPER_MADDPG), "default": {}}
+LEARNER_SETTINGS: dict[str, Mapping[str, Any]] = {"paper": dict(PAPER_MADDPG), "default": {}}
 
 # Test-time choices: (choice, value, test condition); the baseline value of each is the plain FM test.
 TEST_CHOICES: tuple[tuple[str, str, str], ...] = (
@@ -111,7 +111,7 @@ def _config(ctx: ReproContext, budget: ImfmBudget, learner: str, layout: int, ep
                                 eval_realizations=budget.eval_realizations)
     scenario = dataclasses.replace(sc, radio=radio, episode_length=budget.episode_length,
                                    se_window=min(sc.se_window, budget.episode_length), **scenario_changes)
-    m = dataclasses.replace(base.maddpg, **LEARNERS[learner])
+    m = dataclasses.replace(base.maddpg, **LEARNER_SETTINGS[learner])
     steps = episodes * budget.episode_length
     maddpg = dataclasses.replace(
         m, warmup_steps=min(m.warmup_steps, max(m.batch_size, steps // 5)),
@@ -239,9 +239,9 @@ def _conclusion(learners: Mapping[str, Any], sensitivity: Sequence[Mapping[str, 
 
 def run(ctx: ReproContext) -> ExperimentOutput:
     budget: ImfmBudget = ctx.preset.imfm
-    unknown = [name for name in budget.learners if name not in LEARNERS]
+    unknown = [name for name in budget.learners if name not in LEARNER_SETTINGS]
     if unknown:
-        raise ValueError(f"ImfmBudget.learners: unknown learner(s) {unknown}; valid: {list(LEARNERS)}")
+        raise ValueError(f"ImfmBudget.learners: unknown learner(s) {unknown}; valid: {list(LEARNER_SETTINGS)}")
     layouts, seeds = budget.layouts, budget.seeds
     first = layouts[0]
     # Part 1: both learners on every layout; the paper learner's first-layout jobs carry the test-time choices.

@@ -43,7 +43,7 @@ class ImfmBudget:
     long_factor: int | None = 3
     """the longer IM training of the sensitivity study, in multiples of the learner's episodes (None: left out)"""
     learners: tuple[str, ...] = ("paper", "default")
-    """the learners of part 1 (:data:`lere.experiments.imfm.LEARNERS`); training choices of other learners are
+    """the learners of part 1 (:data:`lere.experiments.imfm.LEARNER_SETTINGS`); training choices of other learners are
     left out. The paper's learner is required: the sensitivity study runs on it"""
     training_choices: tuple[str, ...] | None = None
     """the values of the training choices to train (:data:`lere.experiments.imfm.TRAINING_CHOICES`, e.g.

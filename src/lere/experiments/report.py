@@ -19,7 +19,16 @@ from lere.experiments.claims import POLICY_NOTE, RULES, Claim, claims_table
 from lere.experiments.core import ExperimentOutput, Table
 from lere.io import atomic_write_json, atomic_write_text
 
-__all__ = ["write_report", "environment_info", "format_cell", "column_decimals"]
+__all__ = ["REPORT_STYLE", "write_report", "environment_info", "format_cell", "column_decimals"]
+
+REPORT_STYLE = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;line-height:1.4}"
+                "table{border-collapse:collapse;margin:0.5em 0 1.5em;font-size:0.85em}"
+                "th,td{border:1px solid #bbb;padding:3px 7px;text-align:right}th{background:#eee}"
+                "td:first-child,th:first-child{text-align:left}img{max-width:100%}"
+                ".label{background:#fff3cd;border:1px solid #e0c36a;padding:0.6em;font-weight:bold}"
+                "blockquote{color:#444;border-left:3px solid #ccc;margin-left:0;padding-left:1em}"
+                "pre{background:#f6f6f6;padding:1em;overflow:auto}")
+"""the stylesheet of every report.html (also of scripts/report_html.py's renderings of committed reports)"""
 
 _PACKAGES = ("lere", "numpy", "scipy", "numba", "torch", "pettingzoo", "gymnasium", "scikit-learn", "matplotlib",
              "openai", "ray")
@@ -112,14 +121,7 @@ def write_report(out: Path, outputs: Sequence[ExperimentOutput], header: dict[st
 
     parts: list[str] = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
-        f"<title>{html.escape(header['title'])}</title><style>",
-        "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;line-height:1.4}",
-        "table{border-collapse:collapse;margin:0.5em 0 1.5em;font-size:0.85em}",
-        "th,td{border:1px solid #bbb;padding:3px 7px;text-align:right}th{background:#eee}",
-        "td:first-child,th:first-child{text-align:left}img{max-width:100%}",
-        ".label{background:#fff3cd;border:1px solid #e0c36a;padding:0.6em;font-weight:bold}",
-        "blockquote{color:#444;border-left:3px solid #ccc;margin-left:0;padding-left:1em}pre{background:#f6f6f6;"
-        "padding:1em;overflow:auto}</style></head><body>",
+        f"<title>{html.escape(header['title'])}</title><style>", REPORT_STYLE, "</style></head><body>",
         f"<h1>{html.escape(header['title'])}</h1><p class='label'>{html.escape(header['label'])}</p><ul>"]
     for key in ("preset", "seed", "designer", "started", "total_wall_time_s"):
         parts.append(f"<li>{key.replace('_', ' ')}: {html.escape(format_cell(header[key]))}</li>")
