@@ -28,6 +28,7 @@ from lere.evolution.bank import collect_bank
 from lere.evolution.designers import DesignRequest
 from lere.evolution.extract import extract_reward_code
 from lere.evolution.offline import parse_weights
+from lere.rewards.terms import TermStatistics
 
 HERE = __name__
 SELECTION_TRAINER = f"{HERE}:selection_trainer"
@@ -54,17 +55,17 @@ def _episodes(policy, reward, sc, motion, seeds, realizations, keep_records=Fals
     return rows, records
 
 
-def _evaluation(rows, episode, weights):
-    from lere.evolution.feedback import feedback_entry
-    from lere.rewards import TermStatistics
-
-    return feedback_entry(TermStatistics.average([r["terms"] for r in rows]), weights, episode=episode,
-                          s_ep=float(np.mean([r["S_ep"] for r in rows])),
-                          per_ep=float(np.mean([r["PER_ep"] for r in rows])))
+def _evaluation(rows, episode):
+    """A periodic-evaluation row as ``lere.marl.train`` writes it (metric summaries and reward terms)."""
+    stats = TermStatistics.average([r["terms"] for r in rows])
+    return {"episode": episode, "S_ep_mean": float(np.mean([r["S_ep"] for r in rows])),
+            "PER_ep_mean": float(np.mean([r["PER_ep"] for r in rows])), "return_mean": stats.agent_return.mean,
+            **{k: v for k, v in stats.to_row().items() if k != "return"}}
 
 
 def selection_trainer(job):
-    """Reward-driven choice among reference policies (not MADDPG), in the trainer's outcome schema."""
+    """Reward-driven choice among reference policies (not MADDPG), in the parts of ``lere.marl.job``'s schema the
+    loop reads."""
     from lere.baselines import make_policy
     from lere.evolution.bank import NoisyPolicy
     from lere.rewards import load_reward
@@ -83,7 +84,7 @@ def selection_trainer(job):
         history.append({"episode": k + 1, "S_ep": rows[0]["S_ep"], "PER_ep": rows[0]["PER_ep"], "return": ret})
         if best is None or ret > best[0]:
             best = (ret, name, rows)
-        evaluations.append(_evaluation(best[2], k + 1, reward.weights))
+        evaluations.append(_evaluation(best[2], k + 1))
     seeds = tuple(range(job.eval_seed, job.eval_seed + job.eval_episodes))
     rows, records = _episodes(policy(best[1]), reward, sc, job.motion, seeds, sc.radio.eval_realizations, True)
     paths = []
@@ -245,6 +246,20 @@ def test_existing_run_needs_resume_and_same_config(lere_run):
         run_lere(tiny_config(candidates=3), lere_run.out, resume=True, progress=False, trainer=SELECTION_TRAINER)
     res = run_lere(tiny_config(), lere_run.out, resume=True, progress=False, trainer=SELECTION_TRAINER)
     assert res.best_code == lere_run.best_code  # a finished run resumes to the same result, redoing nothing
+
+
+def test_a_run_of_a_retired_trainer_is_refused_with_the_reason(lere_run, tmp_path):
+    import shutil
+
+    old = tmp_path / "old"
+    shutil.copytree(lere_run.out, old)
+    meta = json.loads((old / "run.json").read_text())
+    (old / "run.json").write_text(json.dumps({**meta, "trainer": "lere.evolution.training:train_candidate"}))
+    with pytest.raises(ValueError, match="earlier version's trainer.*start a new run"):
+        run_lere(tiny_config(), old, resume=True, progress=False, trainer=SELECTION_TRAINER)
+    with pytest.raises(ValueError, match="differs from the run's") as caught:
+        run_lere(tiny_config(), lere_run.out, resume=True, progress=False, trainer="lere.marl.job:train_and_test")
+    assert "earlier version" not in str(caught.value)
 
 
 KILL_SCRIPT = """

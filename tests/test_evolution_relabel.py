@@ -11,8 +11,8 @@ from lere.config import LereConfig
 from lere.evolution.offline import PLANNER_GENOMES, render_reward
 from lere.evolution.presets import apply_evolve_preset
 from lere.evolution.relabel import GROUP_TRAINER
-from lere.evolution.training import DEFAULT_TRAINER
 from lere.jobs import TrainJob, run_job
+from lere.marl.job import TRAINER
 
 
 def smoke(episodes=3):
@@ -21,7 +21,7 @@ def smoke(episodes=3):
 
 
 def job(cfg, out, name="g", members=(), **kw):
-    return TrainJob(name=name, trainer=kw.pop("trainer", DEFAULT_TRAINER), reward_code=kw.pop("code", ""), config=cfg,
+    return TrainJob(name=name, trainer=kw.pop("trainer", TRAINER), reward_code=kw.pop("code", ""), config=cfg,
                     seed=0, out=str(out), episodes=3, eval_episodes=1, eval_seed=cfg.maddpg.eval_seed, motion="fm",
                     members=tuple(members), **kw)
 
@@ -46,9 +46,15 @@ def test_group_of_one_equals_independent_maddpg_training(tmp_path, one_thread):
     group = run_job(job(cfg, tmp_path / "grp", trainer=GROUP_TRAINER, members=[("a", code, str(tmp_path / "grp/a"))]))
     assert independent["status"] == group["status"] == "ok", (independent.get("error"), group.get("error"))
     member = group["members"][0]
-    assert member["S_ep"] == independent["S_ep"] and member["PER_ep"] == independent["PER_ep"]
-    assert [h["return"] for h in member["history"]] == [h["return"] for h in independent["history"]]
-    assert [e["S_ep"] for e in member["evaluations"]] == [e["S_ep"] for e in independent["evaluations"]]
+    # one schema: the member's outcome is the independent job's, but for where its policy is and who it shared with
+    where = ("name", "key", "wall_s", "policy_dir", "policy_file", "shared_with")
+
+    def untimed(outcome):
+        kept = {k: v for k, v in outcome.items() if k not in where}
+        return {**kept, "history": [{k: v for k, v in row.items() if k != "steps_per_s"} for row in kept["history"]]}
+
+    assert untimed(member) == untimed(independent), "the member and the independent job differ"
+    assert member["tests"]["fm"]["S_ep"] and member["evaluations"] and member["updates"] > 0
 
 
 def test_group_steps_the_environment_once_for_all_members(tmp_path, one_thread):

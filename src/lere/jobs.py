@@ -78,7 +78,7 @@ class TrainJob:
     """folder the trainer owns (checkpoints, evaluation records, result.json)"""
     motion: str = "fm"
     eval_motions: tuple[str, ...] = ()
-    """motion models the reproduction's trainer tests under (the evolution trainer tests under ``motion``)"""
+    """test conditions of ``lere.marl.job:train_and_test`` (``lere.marl.conditions``; empty: ``motion`` alone)"""
     members: tuple[tuple[str, str, str], ...] = ()
     """(name, reward code, out) of every candidate of a shared-collection group job (else empty)"""
     device: str = "cpu"

@@ -2,8 +2,8 @@
 
 * :func:`feedback_entry` writes one evaluation (task metrics and a ``lere.rewards.terms.TermStatistics``:
   cooperative return, mean / variance across agents of every component and state metric) in the schema
-  macro feedback reads; the trainer's periodic evaluations arrive in it, and :func:`episode_summary`
-  condenses a logged episode re-scored under a reward into it.
+  macro feedback reads; :func:`evaluation_entry` turns the trainer's periodic evaluations into it, and
+  :func:`episode_summary` condenses a logged episode re-scored under a reward into it.
 * :func:`macro_feedback` summarises team learning over the periodic evaluations (Section VII-4).
 * :func:`micro_feedback` samples steps at fixed intervals from the highest- and lowest-return
   evaluation episodes and sets the state variables beside the reward values.
@@ -25,7 +25,7 @@ import numpy as np
 from lere.record import EpisodeRecord
 from lere.evolution.prompts import fill
 
-__all__ = ["episode_summary", "feedback_entry", "macro_feedback", "micro_feedback", "logic_feedback", "execution_feedback",
+__all__ = ["episode_summary", "feedback_entry", "evaluation_entry", "macro_feedback", "micro_feedback", "logic_feedback", "execution_feedback",
            "eureka_reflection", "PER_HIGH", "DISPARITY_HIGH"]
 
 PER_HIGH: float = 0.1
@@ -54,6 +54,15 @@ def feedback_entry(stats: Any, weights: Any, *, episode: int | None, s_ep: float
             "agent_return": {"mean": stats.agent_return.mean, "var": stats.agent_return.var},
             "components": components,
             "local_metrics": {name: {"mean": m.mean, "var": m.var} for name, m in stats.metrics.items()}}
+
+
+def evaluation_entry(row: Mapping[str, Any], weights: Any) -> dict[str, Any]:
+    """A periodic evaluation of ``lere.marl.train`` (a row of a job's ``evaluations``: its metrics and
+    :class:`lere.rewards.terms.TermStatistics`) in the schema macro feedback reads."""
+    from lere.rewards.terms import TermStatistics
+
+    return feedback_entry(TermStatistics.from_row({**row, "return": row["return_mean"]}), weights,
+                          episode=int(row["episode"]), s_ep=float(row["S_ep_mean"]), per_ep=float(row["PER_ep_mean"]))
 
 
 def episode_summary(reward: Any, episode: EpisodeRecord, *, s_ep: float, per_ep: float,

@@ -40,20 +40,23 @@ from lere.evolution.system_prompt import system_message
 from lere.evolution.designers import (Budget, BudgetExceeded, Designer, DesignerError, DesignerUnreachable,
                                       DesignRequest, make_designer)
 from lere.evolution.extract import extract_reward_code
-from lere.evolution.feedback import execution_feedback, logic_feedback, macro_feedback, micro_feedback
+from lere.evolution.feedback import (evaluation_entry, execution_feedback, logic_feedback, macro_feedback,
+                                     micro_feedback)
 from lere.evolution.history import HistoryContext, RoundEntry
 from lere.evolution.methods import EvolutionMethod, make_method
 from lere.evolution.records import RUN_FORMAT, TIE_S_EP, Candidate, EvolutionResult, load_result, read_json
 from lere.evolution.report import candidates_csv, plot_rounds, render_report
 from lere.evolution.rlac import EpisodeBank, ScreenResult, screen_candidate
-from lere.evolution.training import DEFAULT_TRAINER
 from lere.interrupts import caused_by_ctrl_c
 from lere.io import FolderInUse, atomic_write_json, atomic_write_text
 from lere.jobs import TrainJob, check_backend, keyed_config, run_jobs, save_result, stored_result
+from lere.marl.job import TRAINER
 
 __all__ = ["EvolutionResult", "run_lere", "run_eureka", "load_result", "RUN_FORMAT"]
 
 log = logging.getLogger("lere.evolution")
+# candidate trainers of versions before the one train-then-test job (docs/design.md "Training jobs")
+_RETIRED_TRAINERS = ("lere.evolution.training:train_candidate",)
 
 
 def _designer_label(designer: Designer) -> str:
@@ -268,14 +271,15 @@ class _Run:
             if best.screen["rlac"] is not None and not fb["logic"]:
                 fb["logic"].append({**logic_feedback(best.name, ScreenResult.from_json(best.screen).rlac, self.bank),
                                     "code": best.code})
-            if o.get("evaluations"):
-                fb["macro"] = macro_feedback(best.name, o["evaluations"], self.evo.train_episodes,
+            reward = reward_from_code(best.code, name=best.name)
+            evaluations = [evaluation_entry(row, reward.weights) for row in o.get("evaluations", [])]
+            if evaluations:
+                fb["macro"] = macro_feedback(best.name, evaluations, self.evo.train_episodes,
                                              self.config.scenario.n_uavs)
                 texts["macro"] = fb["macro"]["text"]
-                fb.update(self.method.reflection(best.name, o["evaluations"]))
+                fb.update(self.method.reflection(best.name, evaluations))
             records = [EpisodeRecord.load(best.folder / "job" / p) for p in o.get("eval_records", [])]
             if records:
-                reward = reward_from_code(best.code, name=best.name)
                 fb["micro"] = micro_feedback(best.name, reward, records, self.evo.micro_samples)
                 texts["micro"] = fb["micro"]["text"]
             best_record = {"name": best.name, "code": best.code, "S_ep": o["S_ep"], "PER_ep": o["PER_ep"],
@@ -406,7 +410,10 @@ def _start(config: LereConfig, out: Path, seed: int, resume: bool, designer: Des
         if meta["seed"] != seed:
             raise ValueError(f"seed={seed} differs from the run's seed={meta['seed']}")
         if meta.get("trainer", trainer) != trainer:
-            raise ValueError(f"trainer {trainer!r} differs from the run's {meta['trainer']!r}")
+            gone = meta["trainer"] in _RETIRED_TRAINERS
+            raise ValueError(f"trainer {trainer!r} differs from the run's {meta['trainer']!r}" + (
+                " (an earlier version's trainer, replaced by lere.marl.job:train_and_test with another result "
+                "schema: start a new run)" if gone else ""))
         wall_before = float(meta.get("wall_s", 0.0))
     elif out.is_dir() and any(out.iterdir()):
         raise FolderInUse(f"{str(out)!r} is not empty and holds no evolution run; choose another --out")
@@ -434,7 +441,7 @@ def _start(config: LereConfig, out: Path, seed: int, resume: bool, designer: Des
 
 
 def run_lere(config: LereConfig, out: str | Path, seed: int = 0, resume: bool = False,
-             designer: Designer | None = None, progress: bool = True, *, trainer: str = DEFAULT_TRAINER,
+             designer: Designer | None = None, progress: bool = True, *, trainer: str = TRAINER,
              bank: EpisodeBank | None = None, device: str = "cpu") -> EvolutionResult:
     """LERE (Algorithm 2): I = ``evolution.iterations`` rounds after the initial one, C = ``candidates``.
 
@@ -448,6 +455,6 @@ def run_lere(config: LereConfig, out: str | Path, seed: int = 0, resume: bool = 
 
 def run_eureka(config: LereConfig, out: str | Path, seed: int = 0, resume: bool = False,
                designer: Designer | None = None, progress: bool = True, *,
-               trainer: str = DEFAULT_TRAINER, device: str = "cpu") -> EvolutionResult:
+               trainer: str = TRAINER, device: str = "cpu") -> EvolutionResult:
     """The EUREKA baseline: ``eureka_candidates`` (16) per round over 1 + ``eureka_iterations`` (5) rounds."""
     return _start(config, Path(out), seed, resume, designer, progress, trainer, "eureka", None, device)

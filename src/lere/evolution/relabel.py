@@ -23,38 +23,29 @@ GROUP_TRAINER = "lere.evolution.relabel:train_group"
 
 
 def train_group(job: TrainJob) -> dict[str, Any]:
-    """Train every member of ``job.members`` on shared, relabelled transitions; outcomes per member."""
+    """Train every member of ``job.members`` on shared, relabelled transitions; per member, the outcome of an
+    independent candidate (the schema of :mod:`lere.marl.job`) with its policy in ``policy.pt``."""
     import torch
 
-    from lere.evolution.training import evaluation_entry
-    from lere.marl import evaluate, train
+    from lere.marl import train
+    from lere.marl.job import conditions_of, evaluate_conditions, training_summary
     from lere.rewards import reward_from_code
 
     if not job.members:
         raise ValueError("job.members: a group job needs at least one member")
+    conditions_of(job)
     rewards = [reward_from_code(code, name=name) for name, code, _ in job.members]
     first = train(job.config, rewards[0], motion=job.motion, episodes=job.episodes, seed=job.seed, progress=False,
                   threads=1, device=job.device, relabel=rewards[1:])
-    sc = job.config.scenario
     members = []
     for (name, _, out), reward, result in zip(job.members, rewards, [first, *first.relabelled]):
-        ev = evaluate(result.agent.policy(), sc, motion=job.motion, episodes=job.eval_episodes, seed=job.eval_seed,
-                      keep_records=True, reward=reward)
         out_dir = Path(out)
-        paths = []
-        for rec, seed in zip(ev.records, ev.seeds):
-            paths.append(f"eval/seed_{seed}.npz")
-            rec.save(out_dir / paths[-1])
+        tested = evaluate_conditions(result.agent.policy(), reward, job, out_dir)
         state = result.agent.state_dict()
         atomic_write(out_dir / "policy.pt", lambda fh, s=state: torch.save(s, fh))
-        history = [{"episode": h["episode"], "S_ep": h["S_ep"], "PER_ep": h["PER_ep"], "return": h["return"],
-                    "collector": h.get("collector", job.members[0][0])} for h in result.history]
-        members.append({"name": name, "status": "ok", "S_ep": ev.S_ep_mean, "PER_ep": ev.PER_ep_mean,
-                        "S_ep_all": [float(x) for x in ev.S_ep], "PER_ep_all": [float(x) for x in ev.PER_ep],
-                        "eval_records": paths,
-                        "evaluations": [evaluation_entry(e, reward.weights) for e in result.evaluations],
-                        "history": history, "policy_dir": ".", "policy_file": "policy.pt",
-                        "shared_with": [m[0] for m in job.members]})
+        members.append({"name": name, "status": "ok", **tested,
+                        **training_summary(job, result.history, result.evaluations, result.env_steps),
+                        "policy_dir": ".", "policy_file": "policy.pt", "shared_with": [m[0] for m in job.members]})
     return {"status": "ok", "members": members, "env_steps": first.env_steps}
 
 

@@ -12,9 +12,9 @@ from typing import Any
 
 from lere.config import LereConfig, flat_config_dict
 from lere.experiments.presets import ReproducePreset
-from lere.experiments.training import REPRO_TRAINER
 from lere.io import atomic_write_json
 from lere.jobs import TrainJob, run_jobs
+from lere.marl.job import TRAINER
 from lere.presets import apply_overrides
 
 __all__ = ["Table", "ExperimentOutput", "ReproContext", "METHOD_REWARDS", "s_ep_sample", "budget_of",
@@ -170,7 +170,7 @@ class ReproContext:
         mismatched test), under FM when FM-trained (the only test the experiments read)."""
         if eval_motions is None:
             eval_motions = ("im", "fm") if motion == "im" else ("fm",)
-        job = TrainJob(name=label, trainer=REPRO_TRAINER, reward_code=reward_source,
+        job = TrainJob(name=label, trainer=TRAINER, reward_code=reward_source,
                        config=config if config is not None else self.config(), seed=seed,
                        episodes=self.preset.episodes if episodes is None else episodes,
                        eval_episodes=self.preset.eval_episodes, eval_seed=10_000 + self.seed, out="", motion=motion,

@@ -8,7 +8,7 @@ both with the paper's reward R_opt, one user layout per layout seed kept for tra
    layout and training seed of :class:`ImfmBudget`, tested under IM and FM on the same test seeds; each
    learning curve (test S_ep at the periodic evaluations, on seeds apart from the tests) is judged levelled off
    or not (:func:`lere.experiments.metrics.levelled_off`).
-2. **Mechanism**, under FM tests of the same policies (:func:`lere.experiments.conditions.slot_diagnostics`):
+2. **Mechanism**, under FM tests of the same policies (:func:`lere.marl.conditions.slot_diagnostics`):
    the commanded move per slot, its distribution over the episode and the last 5 slots, how far the targets
    jump from slot to slot once the UAVs arrive, the per-slot PER; and the observation shift: the IM-trained
    actor under FM tests with its velocity, attitude and body-rate inputs shown as under IM (``fm_hidden``).
@@ -36,15 +36,15 @@ import numpy as np
 from lere.config import PAPER_MADDPG, LereConfig
 from lere.experiments import paper_values
 from lere.experiments.claims import magnitude
-from lere.experiments.conditions import baseline_of
 from lere.experiments.core import CURVE_POINTS, CURVE_SEED, ExperimentOutput, ReproContext, Table
 from lere.experiments.layouts import reading_config
 from lere.experiments.metrics import delta_drop_interval, delta_gain_interval, levelled_off
 from lere.experiments.presets import ImfmBudget
 from lere.experiments.style import figure, save_figure
-from lere.experiments.training import REPRO_TRAINER
 from lere.io import atomic_write_json
 from lere.jobs import TrainJob
+from lere.marl.conditions import baseline_of
+from lere.marl.job import TRAINER
 
 __all__ = ["LEARNER_SETTINGS", "TEST_CHOICES", "TRAINING_CHOICES", "FM_TRAINING_THRESHOLD_PCT",
            "PAPER_DROP_PCT", "PAPER_GAIN_PCT", "run", "summary"]
@@ -128,7 +128,7 @@ def _job(ctx: ReproContext, budget: ImfmBudget, learner: str, layout: int, seed:
     episodes = base_episodes * factor
     if tests is None:
         tests = _PLAIN_IM_TESTS if motion == "im" else ("fm",)
-    job = TrainJob(name=f"imfm-{learner}-L{layout}-{motion}-s{seed}", trainer=REPRO_TRAINER,
+    job = TrainJob(name=f"imfm-{learner}-L{layout}-{motion}-s{seed}", trainer=TRAINER,
                    reward_code=NAMED_REWARDS["lere_opt"],
                    config=_config(ctx, budget, learner, layout, episodes, scenario_changes), seed=seed,
                    episodes=episodes, eval_episodes=budget.eval_episodes, eval_seed=10_000 + ctx.seed, out="",

@@ -9,7 +9,7 @@ import numpy as np
 from lere.experiments import paper_values
 from lere.experiments.convergence import main_jobs
 from lere.experiments.core import ExperimentOutput, ReproContext, Table
-from lere.experiments.training import trajectory_file
+from lere.marl.job import trajectory_file
 from lere.marl.plots import TRAJECTORY_PANELS, plot_trajectories
 
 __all__ = ["run"]

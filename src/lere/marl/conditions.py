@@ -1,6 +1,6 @@
-"""Test conditions of the reproduction's trainer: a motion model and, optionally, a change of the test scenario.
+"""Test conditions of a trained policy: a motion model and, optionally, a change of the test scenario.
 
-A training job's ``eval_motions`` names the conditions it is tested under. ``"im"`` and ``"fm"`` are the
+A training job's ``eval_motions`` names the conditions it is tested under (:mod:`lere.marl.job`). ``"im"`` and ``"fm"`` are the
 paper's matched and mismatched tests; the others change one thing at test time only, so one trained policy
 answers "would Delta_drop appear if ...?" without new training (the IM->FM study, :mod:`lere.experiments.imfm`):
 
@@ -19,7 +19,7 @@ condition           test scenario
                     as a hovering UAV's, as they always do under IM (the observation shift)
 ==================  ==========================================================================================
 
-For every FM condition the trainer also keeps per-slot diagnostics of the test episodes
+For every FM condition the job also keeps per-slot diagnostics of the test episodes
 (:func:`slot_diagnostics`): what the policy commands, how far the UAVs get, whether the targets keep moving.
 """
 
@@ -34,7 +34,7 @@ import numpy as np
 from lere.config import ScenarioConfig, with_flight_profile
 from lere.record import EpisodeRecord
 
-__all__ = ["CONDITIONS", "check_conditions", "test_scenario", "slot_diagnostics", "baseline_of"]
+__all__ = ["CONDITIONS", "check_conditions", "condition_scenario", "slot_diagnostics", "baseline_of"]
 
 
 def _flight(**changes: Any) -> Callable[[ScenarioConfig], ScenarioConfig]:
@@ -68,7 +68,7 @@ def check_conditions(names: Sequence[str]) -> None:
         raise ValueError(f"eval_motions: unknown test condition(s) {unknown}; valid: {list(CONDITIONS)}")
 
 
-def test_scenario(scenario: ScenarioConfig, condition: str) -> tuple[str, ScenarioConfig]:
+def condition_scenario(scenario: ScenarioConfig, condition: str) -> tuple[str, ScenarioConfig]:
     """The motion model and the scenario of ``condition`` for a policy trained on ``scenario``."""
     check_conditions([condition])
     motion, change = CONDITIONS[condition]
