@@ -27,7 +27,7 @@ def run(ctx: ReproContext) -> ExperimentOutput:
     window = ctx.base.scenario.se_window
     for name, job in selected.items():
         episodes = []
-        for i in range(TRAJECTORY_PANELS):  # a job stored before more were kept has the first one only
+        for i in range(TRAJECTORY_PANELS):  # a job with fewer test episodes keeps fewer
             path = Path(job.out) / trajectory_file(i)
             if path.is_file():
                 with np.load(path) as npz:

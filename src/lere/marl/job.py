@@ -49,9 +49,8 @@ TRAINER = "lere.marl.job:train_and_test"
 
 
 def trajectory_file(i: int) -> str:
-    """The file of FM test episode ``i``'s trajectory in a job's folder (the first keeps its earlier name, which
-    jobs stored before the others were kept still have)."""
-    return "trajectory_fm.npz" if i == 0 else f"trajectory_fm_{i}.npz"
+    """The file of FM test episode ``i``'s trajectory in a job's folder."""
+    return f"trajectory_fm_{i}.npz"
 
 
 def conditions_of(job: TrainJob) -> tuple[str, ...]:
