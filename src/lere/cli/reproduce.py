@@ -4,7 +4,7 @@ The report sets our numbers beside the paper's. Finished experiments are kept in
 (and OUT/episode/, OUT/experiments/ for the flight study), so an interrupted run continues where it stopped when
 given the same --out. Examples::
 
-    lere reproduce --preset quick --out reproduce-quick          # 29 min on 2 cores (docs/results/quick)
+    lere reproduce --preset quick --out reproduce-quick          # 14-29 min on 2 cores (docs/results/quick)
     lere reproduce --preset paper --out reproduce-paper          # paper scale, resumable
     lere reproduce --preset smoke --only cross_eval --out /tmp/r # one experiment, tiny budget
     lere reproduce --designer openai --base-url http://127.0.0.1:8000/v1 --model qwen --out reproduce-llm
@@ -43,8 +43,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                                              "continues it)")
     parser.add_argument("--preset", default="quick", choices=tuple(PRESETS),
                         help="budget: smoke (CI, minutes), quick (the default; its committed run, docs/results/quick, "
-                             "took 29 min 25 s wall on 2 cores), standard (every claim on 3 layouts x 3 seeds, "
-                             "~3 h 18 min summed on 2 cores), paper (full scale, hours to days)")
+                             "took 13 min 37 s wall on 2 cores), standard (every claim on 3 layouts x 3 seeds, "
+                             "an estimated 3.5 h on 2 cores), paper (full scale, hours to days)")
     parser.add_argument("--only", nargs="+", metavar="EXPERIMENT", default=None, choices=EXPERIMENTS,
                         help=f"run only these experiments ({', '.join(EXPERIMENTS)}; default: all but imfm)")
     parser.add_argument("--flight-profile", choices=tuple(FLIGHT_PROFILES), default=None,
