@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import os
 import signal
 import stat
@@ -332,14 +333,18 @@ def test_atomic_writes_honour_the_umask(tmp_path):
 # ---- 11. smaller items --------------------------------------------------------------------------------------
 def test_help_states_defaults(capsys):
     for command, expected in (("evolve", "(default: evolution.method, lere)"),
-                              ("reproduce", "quick (the default; its committed run, docs/results/quick, took 29 min "
-                                            "25 s wall on 2 cores)"),
+                              ("reproduce", "quick (the default; its committed run, docs/results/quick, took"),
                               ("evaluate", "(default RUN/eval; required with --policy)"),
                               ("evaluate", "kmeans-ppa, lloyd-ppa, random, hover"),
                               ("flight-errors", "--out DIR")):
         with pytest.raises(SystemExit):
             main([command, "--help"])
-        assert expected in " ".join(capsys.readouterr().out.split()), command
+        text = " ".join(capsys.readouterr().out.split())
+        assert expected in text, command
+        if command == "reproduce":  # the time the help quotes is the committed run's
+            took = re.search(r"docs/results/quick, took (\d+ min \d+ s) wall", text).group(1)
+            readme = Path(__file__).resolve().parents[1] / "docs" / "results" / "quick" / "README.md"
+            assert took in " ".join(readme.read_text().split()), took
 
 
 def test_few_episode_interval_is_clipped_at_zero():
