@@ -32,7 +32,6 @@ are also kept (:func:`trajectory_file`) for the trajectory figures.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -41,6 +40,7 @@ import numpy as np
 
 from lere.io import atomic_write
 from lere.jobs import TrainJob
+from lere.marl.rundir import json_safe
 
 __all__ = ["TRAINER", "train_and_test", "evaluate_conditions", "training_summary", "conditions_of", "trajectory_file"]
 
@@ -63,18 +63,6 @@ def conditions_of(job: TrainJob) -> tuple[str, ...]:
         raise ValueError(f"eval_motions {list(conditions)} must include the training motion {job.motion!r} "
                          "(its test is the job's headline)")
     return conditions
-
-
-def _finite(value: Any) -> Any:
-    return None if isinstance(value, float) and not math.isfinite(value) else value
-
-
-def _scalars(row: dict[str, Any]) -> dict[str, Any]:
-    return {k: _finite(v) for k, v in row.items() if isinstance(v, (int, float, str))}
-
-
-def _json_row(row: dict[str, Any]) -> dict[str, Any]:
-    return {k: [_finite(x) for x in v] if isinstance(v, (list, tuple)) else _finite(v) for k, v in row.items()}
 
 
 def evaluate_conditions(policy: Any, reward: Any, job: TrainJob, out: Path) -> dict[str, Any]:
@@ -114,9 +102,10 @@ def training_summary(job: TrainJob, history: Sequence[dict[str, Any]], evaluatio
                      env_steps: int) -> dict[str, Any]:
     """The schema's training part (``history``, ``evaluations``, ``motion``, ``seed``, ``episodes``, ``env_steps``,
     ``updates``) of a training under ``job``."""
-    return {"motion": job.motion, "seed": job.seed, "episodes": job.episodes,
-            "history": [_scalars(row) for row in history], "evaluations": [_json_row(row) for row in evaluations],
-            "env_steps": int(env_steps), "updates": int(history[-1].get("updates", 0)) if history else 0}
+    scalars = [{k: v for k, v in row.items() if isinstance(v, (int, float, str))} for row in history]
+    return {"motion": job.motion, "seed": job.seed, "episodes": job.episodes, "history": json_safe(scalars),
+            "evaluations": json_safe(list(evaluations)), "env_steps": int(env_steps),
+            "updates": int(history[-1].get("updates", 0)) if history else 0}
 
 
 def train_and_test(job: TrainJob) -> dict[str, Any]:

@@ -34,9 +34,9 @@ RUN_FORMAT = "lere-train-run-v1"
 # the env version of the runs written before run.json recorded one (lere.env.uav_env's version history)
 _UNRECORDED_ENV_VERSION = 3
 
-__all__ = ["CHECKPOINT_FORMAT", "RUN_FORMAT", "load_run", "load_run_config", "prepare_run_dir", "mark_run", "read_run_json", "load_checkpoint",
-           "config_diff", "write_metrics", "tensorboard_writer", "checkpoint_state", "save_checkpoint",
-           "restore_checkpoint", "stored_reward"]
+__all__ = ["CHECKPOINT_FORMAT", "RUN_FORMAT", "json_safe", "load_run", "load_run_config", "prepare_run_dir",
+           "mark_run", "read_run_json", "load_checkpoint", "config_diff", "write_metrics", "tensorboard_writer",
+           "checkpoint_state", "save_checkpoint", "restore_checkpoint", "stored_reward"]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -143,8 +143,8 @@ def config_diff(a: Any, b: Any, prefix: str = "") -> list[str]:
 
 
 def write_metrics(run_dir: Path, history: list[dict[str, Any]], evaluations: list[dict[str, Any]]) -> None:
-    atomic_write_text(run_dir / "metrics.jsonl", "".join(json.dumps(_finite(h)) + "\n" for h in history))
-    atomic_write_text(run_dir / "evaluations.jsonl", "".join(json.dumps(_finite(e)) + "\n" for e in evaluations))
+    atomic_write_text(run_dir / "metrics.jsonl", "".join(json.dumps(json_safe(h)) + "\n" for h in history))
+    atomic_write_text(run_dir / "evaluations.jsonl", "".join(json.dumps(json_safe(e)) + "\n" for e in evaluations))
     columns: list[str] = []
     for row in history:
         columns += [k for k in row if k not in columns]
@@ -156,14 +156,14 @@ def write_metrics(run_dir: Path, history: list[dict[str, Any]], evaluations: lis
     atomic_write_text(run_dir / "metrics.csv", buf.getvalue())
 
 
-def _finite(obj: Any) -> Any:
+def json_safe(obj: Any) -> Any:
     """JSON-safe copy: NaN/inf become null."""
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
+        return {k: json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
+        return [json_safe(v) for v in obj]
     return obj
 
 
@@ -190,7 +190,7 @@ def checkpoint_state(agent: Learner, buffer: ReplayBuffer, save_buffer: bool, ep
     if save_buffer:
         buf["data"] = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in buf["data"].items()}
     return {"format": CHECKPOINT_FORMAT, "episode": episode, "env_steps": env_steps, "agent": agent.state_dict(),
-            "buffer": buf, "history": _finite(history), "evaluations": _finite(evaluations),
+            "buffer": buf, "history": json_safe(history), "evaluations": json_safe(evaluations),
             "python_random": random.getstate(), "torch_rng": torch.get_rng_state()}
 
 
